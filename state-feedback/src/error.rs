@@ -167,6 +167,14 @@ pub enum DesignError {
         /// Relative change of K in that step.
         change: f64,
     },
+    /// Q and `B R^-1 B'` so different in size (very cheap or very expensive control) that no
+    /// method reaches the stabilizing solution, which exists, accurately in double precision.
+    UnbalancedWeights {
+        /// `||Q|| ||B R^-1 B'|| / ||A||^2` (unchanged by a common scaling of Q and R).
+        cheapness: f64,
+        /// Whether the design is discrete-time.
+        discrete: bool,
+    },
     /// The Riccati solution was computed but its residual is too large to trust.
     Inaccurate {
         /// Relative residual (see [`crate::RiccatiSolution::residual`]).
@@ -351,6 +359,22 @@ impl fmt::Display for DesignError {
                 f,
                 "the {what} iteration did not converge (stopped after {iterations} steps)"
             ),
+            E::UnbalancedWeights {
+                cheapness,
+                discrete: _,
+            } => {
+                let cheap = cheapness > 1.0;
+                write!(
+                    f,
+                    "a stabilizing solution exists ((A, B) is stabilizable and (A, Q) \
+                     detectable), but the weights are too unbalanced to compute it accurately \
+                     in double precision: ||Q|| ||B R^-1 B'|| / ||A||^2 = {} (very {} \
+                     control); {} R beside Q by a few orders of magnitude",
+                    fmt_num(cheapness),
+                    if cheap { "cheap" } else { "expensive" },
+                    if cheap { "raise" } else { "lower" },
+                )
+            }
             E::Inaccurate { residual } => write!(
                 f,
                 "the Riccati solution is not accurate (relative residual {}); the problem \

@@ -39,6 +39,9 @@ const REFUSED_GAIN_CHANGE: f64 = 1e-6;
 const INDEFINITE_X: f64 = 1e-2;
 /// Newton steps taken at most to finish an iteration that stopped short of the optimum.
 const POLISH_STEPS: usize = 30;
+/// [`Problem::cheapness`] beyond this factor (either way) makes a failed solve the fault of
+/// the weights' imbalance.
+const BALANCED_WEIGHTS: f64 = 1e6;
 
 /// Solution of an algebraic Riccati equation and the gain it defines.
 #[derive(Debug, Clone, PartialEq)]
@@ -78,6 +81,9 @@ struct Problem {
     /// the ratio of the weights, and the normalized problem is the same for every common
     /// scaling of Q and R, so the solvers see it in one range. X is scaled back at the end.
     scale: f64,
+    /// `||Q|| ||B R^-1 B'|| / ||A||^2`, unchanged by a common scaling of the weights: far above
+    /// 1 is very cheap control, far below very expensive control.
+    cheapness: f64,
 }
 
 impl Problem {
@@ -103,10 +109,9 @@ impl Problem {
         }
         // A power of 2, so the scaling is exact: X and the residual of the normalized problem
         // are exactly those of the given one, and a default R = 1 stays bit for bit as it was.
-        let scale = power_of_two_near(r.norm());
-        let r = r / scale;
-        let Some(chol) = Cholesky::new(r.clone()) else {
-            let r = &r * scale;
+        let r_scale = power_of_two_near(r.norm());
+        let r_normalized = &r / r_scale;
+        let Some(chol) = Cholesky::new(r_normalized.clone()) else {
             let (min, _) = symmetric_eigen_range(&r)?;
             return Err(DesignError::RNotPositiveDefinite {
                 min_eigenvalue: min,
@@ -118,20 +123,27 @@ impl Problem {
         if asym > SYMMETRY_TOL * q.amax() {
             return Err(DesignError::QNotSymmetric { asymmetry: asym });
         }
-        let q = symmetrized(q) / scale;
-        if q.iter().any(|v| !v.is_finite()) {
+        let q_normalized = symmetrized(q) / r_scale;
+        if q_normalized.iter().any(|v| !v.is_finite()) {
             return Err(DesignError::Overflow {
                 what: "Q / ||R|| (the weights differ by more than the range of doubles)",
             });
         }
+        let g_normalized = symmetrized(&(b * chol.solve(&b.transpose())));
+
+        // How cheap the control is, independent of a common scaling of the weights.
+        // (An A of zero sets no scale: taken as balanced.)
+        let cheapness = match q_normalized.norm() * g_normalized.norm() / a.norm().powi(2) {
+            c if c.is_finite() => c,
+            _ => 1.0,
+        };
+        let (scale, r, q, g) = (r_scale, r_normalized, q_normalized, g_normalized);
         let (qmin, qmax) = symmetric_eigen_range(&q)?;
         if qmin < -100.0 * n as f64 * EPS * qmax {
             return Err(DesignError::QNotPositiveSemidefinite {
                 min_eigenvalue: qmin,
             });
         }
-
-        let g = symmetrized(&(b * chol.solve(&b.transpose())));
 
         let p = Problem {
             n,
@@ -143,6 +155,7 @@ impl Problem {
             g,
             discrete,
             scale,
+            cheapness,
         };
         // Stabilizability of (A, B) and detectability of (A, Q): the modes the input cannot
         // reach, and the modes Q cannot see, must be strictly stable.
@@ -174,6 +187,32 @@ impl Problem {
             lambda.norm() < 1.0 - margin
         } else {
             lambda.re < -margin * self.a.norm()
+        }
+    }
+
+    /// The error to report when every method failed: for very cheap or very expensive control,
+    /// that imbalance (the checks passed, so a stabilizing solution exists, and
+    /// a "no stabilizing solution" from the failed solvers would mislead); else `e`. A
+    /// Hamiltonian (or symplectic) eigenvalue truly on the stability boundary, within
+    /// sqrt(eps) of the plant's scale rather than of the imbalanced matrix's, stays the
+    /// reason: that problem is marginal whatever the weights.
+    fn unsolved(&self, e: DesignError) -> DesignError {
+        let marginal = match e {
+            DesignError::BoundaryEigenvalue { eigenvalue, .. } => !self.strictly_stable(eigenvalue)
+                && !self.strictly_stable(if self.discrete {
+                    1.0 / eigenvalue
+                } else {
+                    -eigenvalue
+                }),
+            _ => false,
+        };
+        if marginal || (1.0 / BALANCED_WEIGHTS..=BALANCED_WEIGHTS).contains(&self.cheapness) {
+            e
+        } else {
+            DesignError::UnbalancedWeights {
+                cheapness: self.cheapness,
+                discrete: self.discrete,
+            }
         }
     }
 
@@ -283,12 +322,7 @@ pub fn care(
     let p = Problem::new(a, b, q, r, false)?;
     let n = p.n;
 
-    // H = [[A, -G], [-Q, -A']]
-    let mut h = DMatrix::zeros(2 * n, 2 * n);
-    h.view_mut((0, 0), (n, n)).copy_from(&p.a);
-    h.view_mut((0, n), (n, n)).copy_from(&(-&p.g));
-    h.view_mut((n, 0), (n, n)).copy_from(&(-&p.q));
-    h.view_mut((n, n), (n, n)).copy_from(&(-p.a.transpose()));
+    let h = hamiltonian(&p);
 
     // An eigenvalue within rounding of the imaginary axis means there may be no stabilizing
     // solution; the solve decides, and this is the reason given if it fails.
@@ -301,7 +335,19 @@ pub fn care(
             rounding: boundary_tol,
             discrete: false,
         });
-    care_solve(&p, &h).map_err(|e| boundary.unwrap_or(e))
+    care_solve(&p, &h)
+        .or_else(|e| from_a_neighbour(&p).map_err(|_| p.unsolved(boundary.unwrap_or(e))))
+}
+
+/// `H = [[A, -G], [-Q, -A']]`.
+fn hamiltonian(p: &Problem) -> DMatrix<f64> {
+    let n = p.n;
+    let mut h = DMatrix::zeros(2 * n, 2 * n);
+    h.view_mut((0, 0), (n, n)).copy_from(&p.a);
+    h.view_mut((0, n), (n, n)).copy_from(&(-&p.g));
+    h.view_mut((n, 0), (n, n)).copy_from(&(-&p.q));
+    h.view_mut((n, n), (n, n)).copy_from(&(-p.a.transpose()));
+    h
 }
 
 fn care_solve(p: &Problem, h: &DMatrix<f64>) -> Result<RiccatiSolution, DesignError> {
@@ -511,7 +557,7 @@ pub fn dare(
     let p = Problem::new(a, b, q, r, true)?;
     // As for care: the solve decides, the boundary eigenvalue is the reason if it fails.
     let boundary = unit_circle_eigenvalue(&p)?;
-    dare_solve(&p).map_err(|e| boundary.unwrap_or(e))
+    dare_solve(&p).or_else(|e| from_a_neighbour(&p).map_err(|_| p.unsolved(boundary.unwrap_or(e))))
 }
 
 fn dare_solve(p: &Problem) -> Result<RiccatiSolution, DesignError> {
@@ -658,6 +704,127 @@ fn unit_circle_eigenvalue(p: &Problem) -> Result<Option<DesignError>, DesignErro
             rounding: tol,
             discrete: true,
         }))
+}
+
+// ---------------------------------------------------------------------------------------------
+// Weights too unbalanced for the direct solvers
+// ---------------------------------------------------------------------------------------------
+
+/// The exponents `j` of the neighbouring problems `R' = 4^j R` tried, nearest first:
+/// 1, -1, 2, -2, ... 40, -40.
+fn neighbour_exponents() -> impl Iterator<Item = i32> {
+    (1..=40).flat_map(|k| [k, -k])
+}
+
+/// The solution of `p` by continuation from a neighbouring problem (the same A, B and Q, with
+/// R scaled by a power of 4), for weights so unbalanced (very cheap or very expensive
+/// control) that the sign function or the doubling iteration fails on `p` itself.
+///
+/// The nearest neighbour the direct solvers can solve gives a gain; it is carried back to R
+/// by Newton's method in gain form (Kleinman 1968, Hewer 1971) through the problems in
+/// between, a factor of 4 in R at a time, so each Newton run starts near its solution. Any
+/// LQR gain stabilizes (A, B), and Newton's method converges monotonically to the
+/// stabilizing solution from any stabilizing gain; it needs neither the Hamiltonian nor
+/// `B R^-1 B'`, which are what the imbalance spoils (in discrete time X stays bounded as
+/// R -> 0, the gain tending to the minimum-energy deadbeat gain, so a tiny R is harmless).
+fn from_a_neighbour(p: &Problem) -> Result<RiccatiSolution, DesignError> {
+    if p.n > KRONECKER_MAX_N {
+        return Err(DesignError::NotConverged {
+            what: "Riccati (no Newton steps for n > 24)",
+            iterations: 0,
+        });
+    }
+    let with_r_times = |j: i32| {
+        let ratio = 4f64.powi(j);
+        Problem::new(&p.a, &p.b, &p.q, &(&p.r * ratio), p.discrete)
+    };
+    let (start, solution) = neighbour_exponents()
+        .find_map(|j| {
+            let neighbour = with_r_times(j).ok()?;
+            let solution = if p.discrete {
+                dare_solve(&neighbour)
+            } else {
+                care_solve(&neighbour, &hamiltonian(&neighbour))
+            };
+            Some((j, solution.ok()?))
+        })
+        .ok_or(DesignError::NotConverged {
+            what: "Riccati (no neighbouring problem solved)",
+            iterations: neighbour_exponents().count(),
+        })?;
+    let mut k = solution.k;
+    let mut x = DMatrix::zeros(p.n, p.n);
+    let step = if start > 0 { -1 } else { 1 };
+    let mut j = start;
+    while j != 0 {
+        j += step;
+        let stage = if j == 0 { None } else { Some(with_r_times(j)?) };
+        let stage = stage.as_ref().unwrap_or(p);
+        x = newton_in_gain_form(stage, k)?;
+        k = residual(stage, &x)?.2;
+    }
+    let (res, rel, k) = residual(p, &x)?;
+    let d = newton_correction(p, &k, &res)?;
+    check_optimal(&k, &residual(p, &symmetrized(&(&x + d)))?.2)?;
+    p.finish(x, k, rel)
+}
+
+/// Newton's method from a stabilizing gain K: X of the cost of `u = -K x`, from
+/// `F'X + XF = -(Q + K'RK)` (continuous) or `X - F'XF = Q + K'RK` (discrete) with
+/// `F = A - B K`, then the gain of that X, until the gain no longer changes.
+fn newton_in_gain_form(p: &Problem, k0: DMatrix<f64>) -> Result<DMatrix<f64>, DesignError> {
+    let mut k = k0;
+    let mut previous = f64::INFINITY;
+    for _ in 0..MAX_ITER {
+        let f = &p.a - &p.b * &k;
+        let cost = symmetrized(&(&p.q + k.transpose() * &p.r * &k));
+        let x = symmetrized(&if p.discrete {
+            solve_stein(&f, &cost)?
+        } else {
+            solve_lyapunov(&f, &(-cost))?
+        });
+        let k_new = residual(p, &x)?.2;
+        let change = gain_change(&k, &k_new);
+        if change.is_nan() {
+            return Err(DesignError::NotOptimal { change });
+        }
+        // Converged, or down to the rounding noise of the step (no longer contracting).
+        if change <= OPTIMAL_GAIN_CHANGE || (change < 1e-8 && change >= previous) {
+            return Ok(x);
+        }
+        previous = change;
+        k = k_new;
+    }
+    Err(DesignError::NotConverged {
+        what: "Riccati (Newton from a stabilizing gain)",
+        iterations: MAX_ITER,
+    })
+}
+
+/// The residual of either equation, its relative size and the gain of X.
+fn residual(
+    p: &Problem,
+    x: &DMatrix<f64>,
+) -> Result<(DMatrix<f64>, f64, DMatrix<f64>), DesignError> {
+    if p.discrete {
+        dare_residual(p, x)
+    } else {
+        Ok(care_residual(p, x))
+    }
+}
+
+/// The Newton step in correction form for either equation (see `care_solve`, `dare_solve`).
+fn newton_correction(
+    p: &Problem,
+    k: &DMatrix<f64>,
+    res: &DMatrix<f64>,
+) -> Result<DMatrix<f64>, DesignError> {
+    let f = &p.a - &p.b * k;
+    if p.discrete {
+        solve_stein(&f, res)
+    } else {
+        solve_lyapunov(&f, &(-res))
+    }
 }
 
 // ---------------------------------------------------------------------------------------------

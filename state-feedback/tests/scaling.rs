@@ -3,7 +3,7 @@
 //! 1e12, and every returned gain must be optimal (small residual, stabilizing).
 
 use nalgebra::{DMatrix, DVector};
-use state_feedback::{c2d_zoh, care, dare};
+use state_feedback::{DesignError, c2d_zoh, care, dare};
 
 /// A, B of the pendulum's upright linearization (Table 2 parameters, no friction).
 fn pendulum() -> (DMatrix<f64>, DMatrix<f64>) {
@@ -88,4 +88,58 @@ fn dare_gain_is_invariant_under_a_common_scaling() {
         }
     }
     println!("dare: worst relative change of K under common scaling {worst:.2e}");
+}
+
+/// Very cheap and very expensive discrete control: the weights' ratio from 1e-20 to 1e16,
+/// where the doubling iteration alone fails (it works with B R^-1 B', which the ratio
+/// spoils), and a sample period of 2 s (an unstable mode growing 3.9e6-fold per sample).
+/// Every gain must be returned, stabilizing, with a small residual; and as R -> 0 the gain
+/// must settle to its cheap-control limit (X stays bounded in discrete time).
+#[test]
+fn dare_solves_very_cheap_and_very_expensive_control() {
+    let (a, b) = pendulum();
+    let q = DMatrix::from_diagonal(&DVector::from_column_slice(&WEIGHTS[2]));
+    for ts in [1e-3, 2.0] {
+        let (ad, bd) = c2d_zoh(&a, &b, ts).unwrap();
+        let mut cheapest: Option<DMatrix<f64>> = None;
+        for e in [16, 14, 12, 10, 8, -8, -10, -12, -14, -16, -18, -20] {
+            let r = DMatrix::from_element(1, 1, 10f64.powi(e));
+            let s = dare(&ad, &bd, &q, &r).unwrap_or_else(|err| panic!("Ts {ts}, r 1e{e}: {err}"));
+            assert!(s.residual < 1e-12, "Ts {ts}, r 1e{e}: residual {:e}", s.residual);
+            assert!(s.closed_loop_eigenvalues.iter().all(|z| z.norm() < 1.0));
+            if e <= -16 {
+                let limit = cheapest.get_or_insert_with(|| s.k.clone());
+                assert!(relative(&s.k, limit) < 1e-8, "Ts {ts}, r 1e{e}: {} vs {limit}", s.k);
+            }
+        }
+    }
+}
+
+/// Very cheap continuous control (r <= 1e-12 beside q up to 100): a fast pole runs away
+/// like sqrt(q / r) and X is too ill-conditioned for double precision (scipy's own
+/// solution has a relative residual of 5e-5 at r = 1e-12). The refusal says so and does
+/// not claim that no stabilizing solution exists; down to r = 1e-10 the gain is returned.
+#[test]
+fn care_refuses_very_cheap_control_for_what_it_is() {
+    let (a, b) = pendulum();
+    let q = DMatrix::from_diagonal(&DVector::from_column_slice(&WEIGHTS[2]));
+    for e in [-8, -10] {
+        let r = DMatrix::from_element(1, 1, 10f64.powi(e));
+        let s = care(&a, &b, &q, &r).unwrap_or_else(|err| panic!("r 1e{e}: {err}"));
+        assert!(s.residual < 1e-10, "r 1e{e}: residual {:e}", s.residual);
+        // The runaway gain: K1 -> -sqrt(q1 / r) as r -> 0.
+        let k1 = -(WEIGHTS[2][0] / r[(0, 0)]).sqrt();
+        assert!((s.k[(0, 0)] - k1).abs() < 1e-6 * k1.abs(), "{} vs {k1}", s.k);
+    }
+    for e in [-12, -16, -20] {
+        let r = DMatrix::from_element(1, 1, 10f64.powi(e));
+        match care(&a, &b, &q, &r) {
+            Err(err @ DesignError::UnbalancedWeights { .. }) => {
+                let text = err.to_string();
+                assert!(text.contains("very cheap control") && text.contains("raise R"), "{text}");
+                assert!(!text.contains("no stabilizing solution"), "{text}");
+            }
+            other => panic!("r 1e{e}: {other:?}"),
+        }
+    }
 }

@@ -67,3 +67,13 @@ def test_a_boundary_eigenvalue_says_it_is_within_rounding(child):
     text = child(refused, ch.design_params("lqr", q=ch.Q3, r=1e-12))
     if "imaginary axis" in text:
         assert "within the rounding error" in text, text
+
+
+@pytest.mark.parametrize("r", [1e-12, 1e-16])
+def test_very_cheap_continuous_control_is_refused_for_what_it_is(child, r):
+    """A stabilizing solution exists (every q > 0), but a closed-loop pole runs away like
+    sqrt(q / r) and X is too ill-conditioned for double precision: the message says that
+    and names r, instead of "no stabilizing solution"."""
+    text = child(refused, ch.design_params("lqr", q=ch.Q3, r=r))
+    assert f"r = {r:g}" in text and "too unbalanced" in text and "raise R" in text, text
+    assert "no stabilizing solution" not in text, text

@@ -102,6 +102,13 @@ ISSUE_CASES = [
     ("dlqr", ch.Q3, 1.0, 2.0),
     ("dlqr", ch.Q3, 1e12, TS),
     ("dlqr", ch.Q3, 1e14, TS),
+    # Very cheap and very expensive discrete control, where the doubling iteration alone
+    # fails: carried from a neighbouring R by Newton's method.
+    ("dlqr", ch.Q3, 1e-16, TS),
+    ("dlqr", ch.Q3, 1e-20, TS),
+    ("dlqr", ch.Q3, 1e16, TS),
+    ("dlqr", ch.Q3, 1e-12, 2.0),
+    ("dlqr", ch.Q3, 1e10, 2.0),
 ]
 
 
