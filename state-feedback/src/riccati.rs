@@ -198,12 +198,14 @@ impl Problem {
     /// reason: that problem is marginal whatever the weights.
     fn unsolved(&self, e: DesignError) -> DesignError {
         let marginal = match e {
-            DesignError::BoundaryEigenvalue { eigenvalue, .. } => !self.strictly_stable(eigenvalue)
-                && !self.strictly_stable(if self.discrete {
-                    1.0 / eigenvalue
-                } else {
-                    -eigenvalue
-                }),
+            DesignError::BoundaryEigenvalue { eigenvalue, .. } => {
+                !self.strictly_stable(eigenvalue)
+                    && !self.strictly_stable(if self.discrete {
+                        1.0 / eigenvalue
+                    } else {
+                        -eigenvalue
+                    })
+            }
             _ => false,
         };
         if marginal || (1.0 / BALANCED_WEIGHTS..=BALANCED_WEIGHTS).contains(&self.cheapness) {

@@ -105,11 +105,19 @@ fn dare_solves_very_cheap_and_very_expensive_control() {
         for e in [16, 14, 12, 10, 8, -8, -10, -12, -14, -16, -18, -20] {
             let r = DMatrix::from_element(1, 1, 10f64.powi(e));
             let s = dare(&ad, &bd, &q, &r).unwrap_or_else(|err| panic!("Ts {ts}, r 1e{e}: {err}"));
-            assert!(s.residual < 1e-12, "Ts {ts}, r 1e{e}: residual {:e}", s.residual);
+            assert!(
+                s.residual < 1e-12,
+                "Ts {ts}, r 1e{e}: residual {:e}",
+                s.residual
+            );
             assert!(s.closed_loop_eigenvalues.iter().all(|z| z.norm() < 1.0));
             if e <= -16 {
                 let limit = cheapest.get_or_insert_with(|| s.k.clone());
-                assert!(relative(&s.k, limit) < 1e-8, "Ts {ts}, r 1e{e}: {} vs {limit}", s.k);
+                assert!(
+                    relative(&s.k, limit) < 1e-8,
+                    "Ts {ts}, r 1e{e}: {} vs {limit}",
+                    s.k
+                );
             }
         }
     }
@@ -129,14 +137,21 @@ fn care_refuses_very_cheap_control_for_what_it_is() {
         assert!(s.residual < 1e-10, "r 1e{e}: residual {:e}", s.residual);
         // The runaway gain: K1 -> -sqrt(q1 / r) as r -> 0.
         let k1 = -(WEIGHTS[2][0] / r[(0, 0)]).sqrt();
-        assert!((s.k[(0, 0)] - k1).abs() < 1e-6 * k1.abs(), "{} vs {k1}", s.k);
+        assert!(
+            (s.k[(0, 0)] - k1).abs() < 1e-6 * k1.abs(),
+            "{} vs {k1}",
+            s.k
+        );
     }
     for e in [-12, -16, -20] {
         let r = DMatrix::from_element(1, 1, 10f64.powi(e));
         match care(&a, &b, &q, &r) {
             Err(err @ DesignError::UnbalancedWeights { .. }) => {
                 let text = err.to_string();
-                assert!(text.contains("very cheap control") && text.contains("raise R"), "{text}");
+                assert!(
+                    text.contains("very cheap control") && text.contains("raise R"),
+                    "{text}"
+                );
                 assert!(!text.contains("no stabilizing solution"), "{text}");
             }
             other => panic!("r 1e{e}: {other:?}"),
