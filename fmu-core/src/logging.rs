@@ -101,9 +101,15 @@ impl Logger {
     }
 
     /// Sends `message` under `category` with `status`, if the category is on.
-    /// Errors and fatal errors are always sent: a failure never goes unexplained.
+    /// The message of a call that returns anything but OK is always sent,
+    /// whatever the debug-logging settings: FMI 2.0 (2.1.3) says the logger was
+    /// called whenever a function returns fmi2Warning or fmi2Error, and a
+    /// discard or a failure never goes unexplained either. FMI 3.0 (2.2.4) asks
+    /// for the same message "respecting the current logging settings"; one
+    /// policy serves both, since a master that turned logging off still needs
+    /// the reason of a status that is not OK.
     pub fn log(&self, status: Status, category: Category, message: &str) {
-        let always = matches!(status, Status::Error | Status::Fatal);
+        let always = status != Status::Ok;
         if always || self.is_enabled(category) {
             self.sink.emit(status, category, message);
         }
