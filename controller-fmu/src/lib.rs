@@ -9,7 +9,7 @@ pub mod design;
 pub mod estimator;
 pub mod swing_up;
 
-use design::{Design, DesignInput, Method};
+use design::{Design, DesignInput, Method, g};
 use estimator::{
     ANGLE_VARIANCE, EstimatorState, INTEGRAL_GAIN, Kind, OutputFeedback, VOLTAGE_VARIANCE,
 };
@@ -623,8 +623,9 @@ impl Model for Controller {
         };
         if !u.is_finite() {
             return Err(format!(
-                "u = -K (x - x_ref) = {u:e} is not a finite number: the inputs theta1, theta2, \
+                "u = -K (x - x_ref) = {} is not a finite number: the inputs theta1, theta2, \
                  omega1, omega2, theta1_ref = {:?} with K = {:?} overflow",
+                g(u),
                 INPUTS.map(|i| v.real(i)),
                 self.k
             ));
@@ -729,9 +730,12 @@ impl Model for Controller {
         let cost = self.cost + (weighted + self.r * u * u) * h;
         if !(u.is_finite() && effort.is_finite() && cost.is_finite()) {
             return Err(StepError::Discard(format!(
-                "the step from t = {t:e} overflows: u = {u:e}, effort = {effort:e}, cost = \
-                 {cost:e} for the inputs theta1, theta2, omega1, omega2, theta1_ref = {:?}; \
-                 the controller stays at t = {t:e}",
+                "the step from t = {} overflows: u = {}, effort = {}, cost = {} for the inputs \
+                 theta1, theta2, omega1, omega2, theta1_ref = {:?}; the controller stays there",
+                g(t),
+                g(u),
+                g(effort),
+                g(cost),
                 INPUTS.map(|i| v.real(i))
             )));
         }

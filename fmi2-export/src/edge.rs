@@ -2,10 +2,11 @@
 //! into Rust ones, running a call on an instance with its panic guard, the
 //! logger callback, and the steps of the calls too long for the table.
 
-use std::ffi::{CStr, CString, c_int};
-use std::panic::{AssertUnwindSafe, catch_unwind};
+use std::ffi::{CString, c_int};
 
-use fmu_core::{Category, Instance, Interface, LogSink, Logger, Model, State, Status, snapshot};
+use fmu_core::{
+    Category, Instance, Interface, LogSink, Logger, Model, State, Status, boundary, snapshot,
+};
 
 use crate::ffi::*;
 
@@ -29,64 +30,7 @@ pub fn c_boolean(b: bool) -> fmi2Boolean {
     if b { FMI2_TRUE } else { FMI2_FALSE }
 }
 
-/// A slice from a C array; `None` if `ptr` is NULL while `n > 0` (or `n` is absurd).
-///
-/// # Safety
-/// Unless NULL, `ptr` points to `n` readable elements that outlive `'a`.
-pub unsafe fn slice<'a, T>(ptr: *const T, n: usize) -> Option<&'a [T]> {
-    if n == 0 {
-        Some(&[])
-    } else if ptr.is_null() || n > isize::MAX as usize / size_of::<T>().max(1) {
-        None
-    } else {
-        // SAFETY: per the contract.
-        Some(unsafe { std::slice::from_raw_parts(ptr, n) })
-    }
-}
-
-/// # Safety
-/// Unless NULL, `ptr` points to `n` writable elements that outlive `'a`.
-pub unsafe fn slice_mut<'a, T>(ptr: *mut T, n: usize) -> Option<&'a mut [T]> {
-    if n == 0 {
-        Some(&mut [])
-    } else if ptr.is_null() || n > isize::MAX as usize / size_of::<T>().max(1) {
-        None
-    } else {
-        // SAFETY: per the contract.
-        Some(unsafe { std::slice::from_raw_parts_mut(ptr, n) })
-    }
-}
-
-/// A string argument: NULL, not UTF-8, or text.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub enum Text<'a> {
-    Null,
-    NotUtf8,
-    Str(&'a str),
-}
-
-impl<'a> Text<'a> {
-    pub fn ok(self) -> Option<&'a str> {
-        match self {
-            Text::Str(s) => Some(s),
-            _ => None,
-        }
-    }
-}
-
-/// # Safety
-/// Unless NULL, `ptr` is a NUL-terminated string that outlives `'a`.
-pub unsafe fn c_str<'a>(ptr: fmi2String) -> Text<'a> {
-    if ptr.is_null() {
-        Text::Null
-    } else {
-        // SAFETY: per the contract.
-        match unsafe { CStr::from_ptr(ptr) }.to_str() {
-            Ok(s) => Text::Str(s),
-            Err(_) => Text::NotUtf8,
-        }
-    }
-}
+pub use fmu_core::boundary::{Text, c_str, category_names, need, null_argument, slice, slice_mut};
 
 /// The instance behind `c`.
 ///
@@ -107,56 +51,14 @@ pub unsafe fn fmu_state<'a, M: Model>(state: fmi2FMUstate) -> Option<&'a mut Sta
     unsafe { state.cast::<State<M>>().as_mut() }
 }
 
-fn panic_text(payload: Box<dyn std::any::Any + Send>) -> String {
-    payload
-        .downcast_ref::<&str>()
-        .map(|s| s.to_string())
-        .or_else(|| payload.downcast_ref::<String>().cloned())
-        .unwrap_or_else(|| "panic".into())
-}
-
-/// fmi2Error naming a NULL argument.
-pub fn null_argument<M: Model>(inst: &Instance<M>, function: &str, argument: &str) -> Status {
-    inst.fail(
-        Status::Error,
-        &format!("{function}: argument {argument} is NULL"),
-    )
-}
-
-/// `value`, or an error naming the NULL argument.
-pub fn need<M: Model, T>(
-    inst: &Instance<M>,
-    function: &str,
-    argument: &str,
-    value: Option<T>,
-) -> Result<T, Status> {
-    value.ok_or_else(|| null_argument(inst, function, argument))
-}
-
-/// Runs `body` on the instance, if the call is allowed in its state, inside
-/// `catch_unwind`: a panic puts the instance in the error state and returns
-/// fmi2Error, it never unwinds into the host. NULL `c` is an error.
+/// [`fmu_core::boundary::guarded`], with the FMI 2.0 status.
 pub fn guarded<M: Model>(
     inst: Option<&mut Instance<M>>,
     function: &'static str,
     mask: fmu_core::Mask,
     body: impl FnOnce(&mut Instance<M>) -> Result<Status, Status>,
 ) -> fmi2Status {
-    let Some(inst) = inst else {
-        return fmi2Status::fmi2Error;
-    };
-    let result = catch_unwind(AssertUnwindSafe(|| {
-        inst.log_call(|| format!("{function} in state {:?}", inst.machine()));
-        inst.check_state(function, mask)?;
-        body(&mut *inst)
-    }));
-    match result {
-        Ok(Ok(status) | Err(status)) => c_status(status),
-        Err(payload) => {
-            inst.poison(function, &panic_text(payload));
-            fmi2Status::fmi2Error
-        }
-    }
+    c_status(boundary::guarded(inst, function, mask, body))
 }
 
 /// The host's logger callback, for one instance.
@@ -201,6 +103,15 @@ impl LogSink for Callback {
     }
 }
 
+/// The instance name as the logger callback shows it (lossily if it is not UTF-8).
+fn shown(name: Text) -> String {
+    match name {
+        Text::Str(s) => s.to_owned(),
+        Text::NotUtf8(bytes) => String::from_utf8_lossy(bytes).into_owned(),
+        Text::Null => "?".to_owned(),
+    }
+}
+
 /// fmi2Instantiate, with its arguments converted.
 pub fn instantiate<M: Model>(
     instance_name: Text,
@@ -214,15 +125,15 @@ pub fn instantiate<M: Model>(
     let sink = Callback {
         logger: callbacks.logger,
         environment: callbacks.component_environment,
-        instance_name: CString::new(instance_name.ok().unwrap_or("?")).unwrap_or_default(),
+        instance_name: CString::new(shown(instance_name)).unwrap_or_default(),
     };
     let logger = Logger::new(Box::new(sink), logging_on);
     let reject = |why: String| {
         logger.error(&format!("fmi2Instantiate: {why}"));
         None
     };
-    if instance_name.ok().is_none() {
-        return reject("instanceName is NULL".into());
+    if let Err(why) = instance_name.text("instanceName") {
+        return reject(why);
     }
     let interface = match fmu_type {
         FMI2_CO_SIMULATION => Interface::CoSimulation,
@@ -236,24 +147,27 @@ pub fn instantiate<M: Model>(
         other => return reject(format!("unknown fmuType {other}")),
     };
     let expected = M::INFO.guid();
-    match guid.ok() {
-        Some(guid) if guid == expected => {}
-        Some(guid) => {
+    match guid.text("fmuGUID") {
+        Ok(guid) if guid == expected => {}
+        Ok(guid) => {
             return reject(format!(
                 "GUID {guid} does not match {expected} of this binary \
                  (modelDescription.xml and binary come from different builds)"
             ));
         }
-        None => return reject("fmuGUID is NULL".into()),
+        Err(why) => return reject(format!("{why}; this binary's GUID is {expected}")),
     }
     // The model needs no resources; accept the two URI spellings of FMI 2.0.
-    if let Some(location) = resource_location.ok()
-        && !location.starts_with("file:")
-    {
-        logger.warning(&format!(
+    match resource_location {
+        Text::Str(location) if !location.starts_with("file:") => logger.warning(&format!(
             "fmi2Instantiate: fmuResourceLocation \"{location}\" is not a file: URI; \
              it is not used by this model"
-        ));
+        )),
+        Text::NotUtf8(_) => logger.warning(&format!(
+            "fmi2Instantiate: {}; it is not used by this model",
+            resource_location.text("fmuResourceLocation").unwrap_err()
+        )),
+        _ => {}
     }
     Some(Box::new(Instance::<M>::new(logger, interface)))
 }
@@ -339,8 +253,8 @@ pub fn deserialize_into<M: Model>(
     Ok(Status::Ok)
 }
 
-/// Functions of capabilities this FMU declares absent: legal no-ops for an
-/// empty request, otherwise an error naming the capability flag.
+/// Functions of Co-Simulation capabilities this FMU declares absent (see
+/// [`fmu_core::boundary::unsupported`]).
 pub fn unsupported<M: Model>(
     inst: &Instance<M>,
     function: &str,
@@ -348,14 +262,7 @@ pub fn unsupported<M: Model>(
     capability: &str,
 ) -> Result<Status, Status> {
     inst.require(function, Interface::CoSimulation)?;
-    if n == 0 {
-        Ok(Status::Ok)
-    } else {
-        Err(inst.fail(
-            Status::Error,
-            &format!("{function}: not supported ({capability})"),
-        ))
-    }
+    boundary::unsupported(inst, function, n, capability)
 }
 
 /// fmi2GetXxxStatus: `answer` is the value of the status kind, if provided;

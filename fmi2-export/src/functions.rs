@@ -100,13 +100,8 @@ fn fmi2SetDebugLogging(
     // SAFETY: `c` is NULL or a live instance of M; `categories` holds `n` strings.
     let (inst, pointers) = unsafe { (instance::<M>(c), slice(categories, n)) };
     guarded(inst, F, allowed::SET_DEBUG_LOGGING, |inst| {
-        let pointers = need(inst, F, "categories", pointers)?;
-        let mut names = Vec::with_capacity(n);
-        for &p in pointers {
-            // SAFETY: each element is NULL or a NUL-terminated string.
-            let name = unsafe { c_str(p) }.ok();
-            names.push(need(inst, F, "categories[i]", name)?);
-        }
+        // SAFETY: each element is NULL or a NUL-terminated string.
+        let names = unsafe { category_names(inst, F, pointers) }?;
         Ok(inst.set_debug_logging(F, boolean(logging_on), &names))
     })
 }

@@ -2,11 +2,10 @@
 //! into Rust ones, running a call on an instance with its panic guard, the
 //! logger callback, and the steps of the calls too long for the table.
 
-use std::ffi::{CStr, CString};
-use std::panic::{AssertUnwindSafe, catch_unwind};
+use std::ffi::CString;
 
 use fmu_core::{
-    Category, Instance, Interface, LogSink, Logger, Model, State, Status, Value, snapshot,
+    Category, Instance, Interface, LogSink, Logger, Model, State, Status, Value, boundary, snapshot,
 };
 use model_description::{Kind, ValueType};
 
@@ -23,33 +22,9 @@ pub fn c_status(status: Status) -> fmi3Status {
     }
 }
 
-/// A slice from a C array; `None` if `ptr` is NULL while `n > 0` (or `n` is absurd).
-///
-/// # Safety
-/// Unless NULL, `ptr` points to `n` readable elements that outlive `'a`.
-pub unsafe fn slice<'a, T>(ptr: *const T, n: usize) -> Option<&'a [T]> {
-    if n == 0 {
-        Some(&[])
-    } else if ptr.is_null() || n > isize::MAX as usize / size_of::<T>().max(1) {
-        None
-    } else {
-        // SAFETY: per the contract.
-        Some(unsafe { std::slice::from_raw_parts(ptr, n) })
-    }
-}
-
-/// # Safety
-/// Unless NULL, `ptr` points to `n` writable elements that outlive `'a`.
-pub unsafe fn slice_mut<'a, T>(ptr: *mut T, n: usize) -> Option<&'a mut [T]> {
-    if n == 0 {
-        Some(&mut [])
-    } else if ptr.is_null() || n > isize::MAX as usize / size_of::<T>().max(1) {
-        None
-    } else {
-        // SAFETY: per the contract.
-        Some(unsafe { std::slice::from_raw_parts_mut(ptr, n) })
-    }
-}
+pub use fmu_core::boundary::{
+    Text, c_str, category_names, need, null_argument, slice, slice_mut, unsupported,
+};
 
 /// An array of `fmi3Boolean` from the host, read as bytes (non-zero = true).
 ///
@@ -58,37 +33,6 @@ pub unsafe fn slice_mut<'a, T>(ptr: *mut T, n: usize) -> Option<&'a mut [T]> {
 pub unsafe fn boolean_values<'a>(ptr: *const fmi3Boolean, n: usize) -> Option<&'a [u8]> {
     // SAFETY: C's bool is one byte; per the contract of `slice`.
     unsafe { slice(ptr.cast::<u8>(), n) }
-}
-
-/// A string argument: NULL, not UTF-8, or text.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub enum Text<'a> {
-    Null,
-    NotUtf8,
-    Str(&'a str),
-}
-
-impl<'a> Text<'a> {
-    pub fn ok(self) -> Option<&'a str> {
-        match self {
-            Text::Str(s) => Some(s),
-            _ => None,
-        }
-    }
-}
-
-/// # Safety
-/// Unless NULL, `ptr` is a NUL-terminated string that outlives `'a`.
-pub unsafe fn c_str<'a>(ptr: fmi3String) -> Text<'a> {
-    if ptr.is_null() {
-        Text::Null
-    } else {
-        // SAFETY: per the contract.
-        match unsafe { CStr::from_ptr(ptr) }.to_str() {
-            Ok(s) => Text::Str(s),
-            Err(_) => Text::NotUtf8,
-        }
-    }
 }
 
 /// The instance behind `c`.
@@ -110,29 +54,6 @@ pub unsafe fn fmu_state<'a, M: Model>(state: fmi3FMUState) -> Option<&'a mut Sta
     unsafe { state.cast::<State<M>>().as_mut() }
 }
 
-fn panic_text(payload: Box<dyn std::any::Any + Send>) -> String {
-    payload
-        .downcast_ref::<&str>()
-        .map(|s| s.to_string())
-        .or_else(|| payload.downcast_ref::<String>().cloned())
-        .unwrap_or_else(|| "panic".into())
-}
-
-/// `value`, or an error naming the NULL argument.
-pub fn need<M: Model, T>(
-    inst: &Instance<M>,
-    function: &str,
-    argument: &str,
-    value: Option<T>,
-) -> Result<T, Status> {
-    value.ok_or_else(|| {
-        inst.fail(
-            Status::Error,
-            &format!("{function}: argument {argument} is NULL"),
-        )
-    })
-}
-
 /// An error unless an array length argument equals the one it must match.
 pub fn same_length<M: Model>(
     inst: &Instance<M>,
@@ -151,30 +72,14 @@ pub fn same_length<M: Model>(
     }
 }
 
-/// Runs `body` on the instance, if the call is allowed in its state, inside
-/// `catch_unwind`: a panic puts the instance in the error state and returns
-/// fmi3Error, it never unwinds into the host. NULL `c` is an error.
+/// [`fmu_core::boundary::guarded`], with the FMI 3.0 status.
 pub fn guarded<M: Model>(
     inst: Option<&mut Instance<M>>,
     function: &'static str,
     mask: fmu_core::Mask,
     body: impl FnOnce(&mut Instance<M>) -> Result<Status, Status>,
 ) -> fmi3Status {
-    let Some(inst) = inst else {
-        return fmi3Status::fmi3Error;
-    };
-    let result = catch_unwind(AssertUnwindSafe(|| {
-        inst.log_call(|| format!("{function} in state {:?}", inst.machine()));
-        inst.check_state(function, mask)?;
-        body(&mut *inst)
-    }));
-    match result {
-        Ok(Ok(status) | Err(status)) => c_status(status),
-        Err(payload) => {
-            inst.poison(function, &panic_text(payload));
-            fmi3Status::fmi3Error
-        }
-    }
+    c_status(boundary::guarded(inst, function, mask, body))
 }
 
 /// The host's logger callback, for one instance.
@@ -239,8 +144,10 @@ pub fn instantiate<M: Model>(
     if let Some(why) = refusal {
         return reject(why);
     }
-    if instance_name.ok().is_none_or(|name| name.trim().is_empty()) {
-        return reject("instanceName is NULL or empty".into());
+    match instance_name.text("instanceName") {
+        Ok(name) if name.trim().is_empty() => return reject("instanceName is empty".into()),
+        Ok(_) => {}
+        Err(why) => return reject(why),
     }
     if interface == Interface::ModelExchange && !M::INFO.capabilities.model_exchange {
         return reject(format!(
@@ -249,15 +156,15 @@ pub fn instantiate<M: Model>(
         ));
     }
     let expected = M::INFO.guid();
-    match token.ok() {
-        Some(token) if token == expected => {}
-        Some(token) => {
+    match token.text("instantiationToken") {
+        Ok(token) if token == expected => {}
+        Ok(token) => {
             return reject(format!(
                 "instantiationToken {token} does not match {expected} of this binary \
                  (modelDescription.xml and binary come from different builds)"
             ));
         }
-        None => return reject("instantiationToken is NULL".into()),
+        Err(why) => return reject(format!("{why}; this binary's token is {expected}")),
     }
     Some(Box::new(Instance::<M>::new(logger, interface)))
 }
@@ -514,22 +421,4 @@ pub fn deserialize_into<M: Model>(
         None => *slot = Box::into_raw(Box::new(state)).cast(),
     }
     Ok(Status::Ok)
-}
-
-/// A function of a capability this FMU declares absent: legal as a no-op for
-/// an empty request (`n = 0`), otherwise an error naming the capability.
-pub fn unsupported<M: Model>(
-    inst: &Instance<M>,
-    function: &str,
-    n: usize,
-    capability: &str,
-) -> Result<Status, Status> {
-    if n == 0 {
-        Ok(Status::Ok)
-    } else {
-        Err(inst.fail(
-            Status::Error,
-            &format!("{function}: not supported ({capability})"),
-        ))
-    }
 }

@@ -98,13 +98,8 @@ fn fmi3SetDebugLogging(
     // SAFETY: `c` is NULL or a live instance of M; `categories` holds `n_categories` strings.
     let (inst, pointers) = unsafe { (instance::<M>(c), slice(categories, n_categories)) };
     guarded(inst, F, allowed::SET_DEBUG_LOGGING, |inst| {
-        let pointers = need(inst, F, "categories", pointers)?;
-        let mut names = Vec::with_capacity(n_categories);
-        for &p in pointers {
-            // SAFETY: each element is NULL or a NUL-terminated string.
-            let name = unsafe { c_str(p) }.ok();
-            names.push(need(inst, F, "categories[i]", name)?);
-        }
+        // SAFETY: each element is NULL or a NUL-terminated string.
+        let names = unsafe { category_names(inst, F, pointers) }?;
         Ok(inst.set_debug_logging(F, logging_on, &names))
     })
 }

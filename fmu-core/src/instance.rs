@@ -3,6 +3,9 @@
 //! A front end turns the C arguments of its standard into slices and calls the
 //! methods here; each takes the name of the FMI function for its messages.
 
+// Numbers in messages: shortest round-trip digits, exponent form when very small or large
+// (C's %g spirit without its 6-digit rounding), the same form as in modelDescription.xml.
+use model_description::format_real as g;
 use model_description::{Causality, Initial, Kind, ValueType, Variability, Variable};
 use serde::{Deserialize, Serialize};
 
@@ -176,16 +179,23 @@ impl<M: Model> Instance<M> {
         if !start.is_finite() {
             return self.fail(
                 Status::Error,
-                &format!("{function}: startTime {start} is not finite"),
+                &format!("{function}: startTime {} is not a finite number", g(start)),
             );
         }
-        if let Some(stop) = stop
-            && (stop.is_nan() || stop < start)
-        {
-            return self.fail(
-                Status::Error,
-                &format!("{function}: stopTime {stop} is before startTime {start}"),
-            );
+        if let Some(stop) = stop {
+            let why = if stop.is_nan() {
+                Some("is not a number".to_owned())
+            } else if stop < start {
+                Some(format!("is before startTime {}", g(start)))
+            } else {
+                None
+            };
+            if let Some(why) = why {
+                return self.fail(
+                    Status::Error,
+                    &format!("{function}: stopTime {} {why}", g(stop)),
+                );
+            }
         }
         self.state.experiment = experiment;
         self.state.time = start;
@@ -385,7 +395,9 @@ impl<M: Model> Instance<M> {
                 Status::Error,
                 &format!(
                     "{function}: the communication step size must be positive and finite \
-                     (currentCommunicationPoint = {t}, communicationStepSize = {h})"
+                     (currentCommunicationPoint = {}, communicationStepSize = {})",
+                    g(t),
+                    g(h)
                 ),
             );
         }
@@ -396,7 +408,9 @@ impl<M: Model> Instance<M> {
             return self.fail(
                 Status::Error,
                 &format!(
-                    "{function}: communicationStepSize {h} is below the resolution of the time {t}"
+                    "{function}: communicationStepSize {} is below the resolution of the time {}",
+                    g(h),
+                    g(t)
                 ),
             );
         }
@@ -406,9 +420,11 @@ impl<M: Model> Instance<M> {
             return self.fail(
                 Status::Error,
                 &format!(
-                    "{function}: the step from {t} to {} goes beyond the stopTime {stop} of the \
+                    "{function}: the step from {} to {} goes beyond the stopTime {} of the \
                      experiment",
-                    t + h
+                    g(t),
+                    g(t + h),
+                    g(stop)
                 ),
             );
         }
@@ -416,9 +432,10 @@ impl<M: Model> Instance<M> {
             return self.fail(
                 Status::Error,
                 &format!(
-                    "{function}: currentCommunicationPoint {t} is not the current time {} of the \
+                    "{function}: currentCommunicationPoint {} is not the current time {} of the \
                      instance (restore an FMU state to go back in time)",
-                    self.state.time
+                    g(t),
+                    g(self.state.time)
                 ),
             );
         }
@@ -444,14 +461,14 @@ impl<M: Model> Instance<M> {
                 state.dirty = true;
                 self.fail(
                     Status::Discard,
-                    &format!("{function} from t = {t} with h = {h}: {why}"),
+                    &format!("{function} from t = {} with h = {}: {why}", g(t), g(h)),
                 )
             }
             Err(StepError::Error(why)) => {
                 state.machine = MachineState::Error;
                 self.fail(
                     Status::Error,
-                    &format!("{function} from t = {t} with h = {h}: {why}"),
+                    &format!("{function} from t = {} with h = {}: {why}", g(t), g(h)),
                 )
             }
         }
@@ -483,7 +500,7 @@ impl<M: Model> Instance<M> {
         if !time.is_finite() {
             return self.fail(
                 Status::Error,
-                &format!("{function}: time {time} is not finite"),
+                &format!("{function}: time {} is not a finite number", g(time)),
             );
         }
         self.state.time = time;
@@ -513,7 +530,7 @@ impl<M: Model> Instance<M> {
                 Status::Error,
                 &format!(
                     "{function}: x[{i}] = {} is not a finite number; nothing was set",
-                    x[i]
+                    g(x[i])
                 ),
             );
         }
@@ -629,9 +646,10 @@ impl<M: Model> Instance<M> {
             Some((&vr, s)) => Err(self.fail(
                 Status::Error,
                 &format!(
-                    "{function}: the seed of {} is {s}: a directional derivative needs a finite \
+                    "{function}: the seed of {} is {}: a directional derivative needs a finite \
                      seed vector",
-                    M::INFO.variables[vr as usize].name
+                    M::INFO.variables[vr as usize].name,
+                    g(*s)
                 ),
             )),
             None => Ok(()),
@@ -682,12 +700,12 @@ pub(crate) fn check_value<M: Model>(
             if let Some(min) = min
                 && value < min
             {
-                return Err(format!("{value} is below the minimum {min}"));
+                return Err(format!("{} is below the minimum {}", g(value), g(min)));
             }
             if let Some(max) = max
                 && value > max
             {
-                return Err(format!("{value} is above the maximum {max}"));
+                return Err(format!("{} is above the maximum {}", g(value), g(max)));
             }
             Ok(())
         }

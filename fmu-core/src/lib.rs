@@ -11,6 +11,7 @@
 //! every export, and declares which machine states each of its functions is
 //! allowed in. Nothing here is specific to a model or to one standard's C types.
 
+pub mod boundary;
 pub mod instance;
 pub mod logging;
 pub mod model;

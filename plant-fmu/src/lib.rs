@@ -189,9 +189,10 @@ fn first_non_finite(v: &Values) -> Option<(&'static str, f64)> {
         .find(|(_, value)| !value.is_finite())
 }
 
-/// A number in short scientific form (`5e-324`, `inf`), never hundreds of digits.
+/// A number in messages: shortest round-trip digits, exponent form when very small or
+/// large (`5e-324`, `0.5`, `INF`), never hundreds of digits; the form of every FMI glue message.
 fn g(x: f64) -> String {
-    format!("{x:e}")
+    model_description::format_real(x)
 }
 
 fn initial_state(v: &Values) -> State {
