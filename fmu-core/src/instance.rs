@@ -500,7 +500,7 @@ impl<M: Model> Instance<M> {
         if !time.is_finite() {
             return self.fail(
                 Status::Error,
-                &format!("{function}: time {} is not a finite number", g(time)),
+                &format!("{function}: time {} is not finite", g(time)),
             );
         }
         self.state.time = time;
