@@ -92,6 +92,9 @@ pub fn write_fmu_for(
     out: &Path,
 ) -> Result<(), Box<dyn std::error::Error>> {
     info.check()?;
+    // Read before `out` is created: a missing library leaves the FMU there untouched.
+    let bytes = std::fs::read(binary)
+        .map_err(|e| format!("cannot read the built library {}: {e}", binary.display()))?;
     let file =
         std::fs::File::create(out).map_err(|e| format!("cannot create {}: {e}", out.display()))?;
     let mut zip = zip::ZipWriter::new(file);
@@ -104,8 +107,6 @@ pub fn write_fmu_for(
     zip.write_all(version.model_description_xml(info).as_bytes())?;
 
     let library = library_file_name(info.model_identifier);
-    let bytes = std::fs::read(binary)
-        .map_err(|e| format!("cannot read the built library {}: {e}", binary.display()))?;
     zip.start_file(
         format!("binaries/{}/{library}", version.platform_folder()),
         options,
@@ -238,6 +239,22 @@ mod tests {
             "not really a library"
         );
         assert!(read("documentation/index.html").contains("<p>equations</p>"));
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+
+    #[test]
+    fn a_missing_library_is_named_and_leaves_the_fmu_there_untouched() {
+        let dir = std::env::temp_dir().join(format!("pack-missing-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let out = dir.join("a.fmu");
+        std::fs::write(&out, b"the previous FMU").unwrap();
+        let missing = dir.join("libmissing.so");
+        let error = write_fmu(&INFO, &missing, &out).unwrap_err().to_string();
+        assert!(
+            error.contains("cannot read the built library") && error.contains("libmissing.so"),
+            "{error}"
+        );
+        assert_eq!(std::fs::read(&out).unwrap(), b"the previous FMU");
         std::fs::remove_dir_all(&dir).unwrap();
     }
 }
