@@ -10,7 +10,7 @@ import pytest
 import rip_cosim  # built and installed into .venv by ./scripts/build
 
 import rip
-from rip import master, paper, ssp
+from rip import master, metrics, paper, ssp
 from rip.native import Loop
 
 CLI = master.ROOT / "target" / "release" / "cosim"
@@ -78,6 +78,29 @@ def test_run_batch_equals_runs_one_by_one(loop):
         assert_same_run(loop.run(stop_time=2.0, **s), run)
     # and against the reference engine for one of them
     assert_same_run(rip.simulate(stop_time=2.0, **scenarios[1]), batch[1])
+
+
+
+@pytest.mark.parametrize("ordering", master.ORDERINGS)
+def test_recording_what_the_metrics_need_gives_the_same_values(loop, ordering):
+    """record= reads less (sweeps record rip.metrics.NEEDS) but changes no value: the recorded
+    outputs equal those of a run recording every output, and of the fmpy engine, bit for bit."""
+    scenarios = [dict(q=(100, 20, 10, 1)), dict(design="pole_placement", controller_parameters={"u_max": 5.0})]
+    few = loop.run_batch(scenarios, stop_time=2.0, ordering=ordering, record=metrics.NEEDS)
+    every = loop.run_batch(scenarios, stop_time=2.0, ordering=ordering)
+    reference = rip.simulate(stop_time=2.0, ordering=ordering, **scenarios[1])
+    for f, e in zip(few, every, strict=True):
+        assert set(f.plant.dtype.names) == {"theta1", "theta2", "omega1", "omega2"}
+        assert set(f.controller.dtype.names) == {"u", "effort", "cost"}
+        np.testing.assert_array_equal(f.time, e.time)
+        for name in metrics.NEEDS:
+            part, var = name.split(".")
+            np.testing.assert_array_equal(getattr(f, part)[var], getattr(e, part)[var], err_msg=name)
+        np.testing.assert_array_equal(f.gains, e.gains)
+    for name in metrics.NEEDS:
+        part, var = name.split(".")
+        np.testing.assert_array_equal(getattr(few[1], part)[var], getattr(reference, part)[var], err_msg=name)
+    assert metrics.compute(few[1]) == metrics.compute(reference)
 
 
 def ssv_values():

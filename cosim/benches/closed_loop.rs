@@ -1,65 +1,125 @@
 //! The project's SSP (dist/RotaryInvertedPendulumLoop.ssp: the paper's
-//! closed loop, discrete LQR Q3, x0 = [0, 0.1, 0, 0]) for 10 s at 1 kHz in
-//! each ordering: wall time per run (median of repeated runs, FMUs loaded
-//! once), real-time factor, the time inside fmi2DoStep and what the master
-//! adds to it. `cargo bench -p cosim` prints the figures
-//! (`python -m rip.bench` compares with fmpy and scipy).
+//! closed loop, discrete LQR Q3, x0 = [0, 0.1, 0, 0]) for 10 s at 1 kHz:
+//! what the FMUs cost on their own (each stepped alone with its inputs
+//! replayed: `System::fmus_alone`), what the master adds to that, and the
+//! real-time factor, in each ordering, recording the states and u (what a
+//! sweep's metrics need) and recording every output. CPU time of the
+//! benchmarking thread per run (a shared machine's other jobs do not count),
+//! median of repeated runs whose measurements are interleaved, FMUs
+//! extracted once. `cargo bench -p cosim`
+//! prints the figures; `python -m rip.bench` compares with fmpy and scipy.
 
 use std::path::Path;
-use std::time::Instant;
 
 use cosim::{Ordering, RunSettings, System};
+
+const RUNS: usize = 31;
+const STOP: f64 = 10.0;
+/// The closed loop's states and input: what rip.metrics needs of a run.
+const STATES_AND_U: [&str; 7] = [
+    "plant.theta1",
+    "plant.theta2",
+    "plant.omega1",
+    "plant.omega2",
+    "controller.u",
+    "controller.effort",
+    "controller.cost",
+];
 
 fn median(mut samples: Vec<f64>) -> f64 {
     samples.sort_by(f64::total_cmp);
     samples[samples.len() / 2]
 }
 
+fn cpu_seconds(f: impl FnOnce()) -> f64 {
+    let started = cosim::cpu_time();
+    f();
+    cosim::cpu_time() - started
+}
+
 fn main() {
     let ssp = Path::new(env!("CARGO_MANIFEST_DIR")).join("../dist/RotaryInvertedPendulumLoop.ssp");
     let system =
         System::from_ssp(&ssp).unwrap_or_else(|e| panic!("{e} (run ./scripts/build first)"));
-    let runs = 21;
+    println!(
+        "10 s closed loop at 1 kHz, discrete LQR Q3 (CPU time, median of {RUNS} runs; \
+         targets: <= 10 ms per run = 1000x real time, master <= 20 % over the FMUs alone)"
+    );
+    println!(
+        "{:>12} {:>9} | {:>8} {:>8} {:>8} | {:>7} {:>7} {:>7} {:>7} | {:>8} {:>8}",
+        "ordering",
+        "records",
+        "plant",
+        "control",
+        "+reads",
+        "init",
+        "loop",
+        "run",
+        "x real",
+        "master+%",
+        "own+%"
+    );
     for ordering in Ordering::ALL {
-        let mut settings = RunSettings::new(0.0, 10.0, 1e-3, ordering);
-        let total: Vec<f64> = (0..runs)
-            .map(|_| {
-                let started = Instant::now();
-                let run = system.run(&settings).expect("the paper's loop runs");
-                std::hint::black_box(run);
-                started.elapsed().as_secs_f64()
-            })
-            .collect();
+        let mut settings = RunSettings::new(0.0, STOP, 1e-3, ordering);
+        settings.record = Some(STATES_AND_U.map(String::from).to_vec());
+        let mut every = settings.clone();
+        every.record = None;
         // Instantiation and initialization (the controller designs K there):
         // a run of one step.
-        let one_step = RunSettings::new(0.0, 1e-3, 1e-3, ordering);
-        let setup: Vec<f64> = (0..runs)
-            .map(|_| {
-                let started = Instant::now();
+        let mut one_step = settings.clone();
+        one_step.stop_time = 1e-3;
+        // One sample of each figure per round, so that a change of the
+        // machine's load falls on all of them alike.
+        let mut samples: [Vec<f64>; 6] = Default::default();
+        for _ in 0..RUNS {
+            let (_, alone) = system
+                .fmus_alone(&settings, false)
+                .expect("the paper's loop runs");
+            samples[0].push(alone[0].seconds);
+            samples[1].push(alone[1].seconds);
+            let (_, alone) = system.fmus_alone(&settings, true).unwrap();
+            samples[5].push(alone.iter().map(|a| a.seconds).sum());
+            samples[2].push(cpu_seconds(|| {
                 std::hint::black_box(system.run(&one_step).unwrap());
-                started.elapsed().as_secs_f64()
-            })
-            .collect();
-        settings.time_fmu_calls = true;
-        let timed: Vec<(f64, f64)> = (0..runs)
-            .map(|_| system.run(&settings).unwrap().fmu_seconds.unwrap())
-            .collect();
-        let stepping = median(timed.iter().map(|t| t.0).collect());
-        let get_set = median(timed.iter().map(|t| t.1).collect());
-        let (total, setup) = (median(total), median(setup));
-        let master = total - setup - stepping - get_set;
-        println!(
-            "{:>12}: {:6.2} ms per 10 s run ({:5.0}x real time) = instantiation and initialization \
-             {:5.2} ms + fmi2DoStep {:6.2} ms + the FMUs' fmi2Get/Set {:5.2} ms + the master's own work \
-             {:5.2} ms ({:4.1} % of the doStep time)",
-            ordering.name(),
-            total * 1e3,
-            10.0 / total,
-            setup * 1e3,
-            stepping * 1e3,
-            get_set * 1e3,
-            master * 1e3,
-            master / stepping * 100.0
-        );
+            }));
+            samples[3].push(cpu_seconds(|| {
+                std::hint::black_box(system.run(&settings).unwrap());
+            }));
+            samples[4].push(cpu_seconds(|| {
+                std::hint::black_box(system.run(&every).unwrap());
+            }));
+        }
+        let [plant, controller, init, states, every, reading] = samples.map(median);
+        for (records, run, reading) in [
+            ("states+u", states, Some(reading)),
+            ("every out", every, None),
+        ] {
+            let looping = run - init;
+            let stepping = plant + controller;
+            println!(
+                "{:>12} {:>9} | {:>6.2}ms {:>6.2}ms {:>8} | {:>5.2}ms {:>5.2}ms {:>5.2}ms {:>7.0} | {:>7.1}% {:>8}",
+                ordering.name(),
+                records,
+                plant * 1e3,
+                controller * 1e3,
+                reading.map_or("".into(), |r| format!("{:.2}ms", (r - stepping) * 1e3)),
+                init * 1e3,
+                looping * 1e3,
+                run * 1e3,
+                STOP / run,
+                (looping / stepping - 1.0) * 100.0,
+                reading.map_or("".into(), |r| format!(
+                    "{:.1}%",
+                    (looping / r - 1.0) * 100.0
+                )),
+            );
+        }
     }
+    println!(
+        "plant, control: each FMU stepped alone through the 10 000 steps, its inputs replayed \
+         (fmi2Set + fmi2DoStep); +reads: what reading, in those runs alone, what the loop reads of \
+         them adds (the FMUs compute their outputs when read); init: instantiation and \
+         initialization of both; loop = run - init; master+% = loop / (plant + control) - 1; \
+         own+% = loop / (plant + control + reads) - 1, the master's own work"
+    );
 }

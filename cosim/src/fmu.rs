@@ -12,12 +12,24 @@ use fmi::traits::FmiImport;
 use crate::Error;
 use crate::model_description::ModelDescription;
 
-#[derive(Debug)]
 pub struct Fmu {
     /// Where it came from, for messages (`X.ssp!resources/Y.fmu` or a path).
     pub file: String,
     import: Fmi2Import,
     pub model_description: ModelDescription,
+    /// The binary loaded once and kept loaded: each instance loads it again
+    /// (rust-fmi's importer), which is then a reference count instead of a
+    /// fresh mapping and relocation of the library in every run.
+    _loaded: fmi::fmi2::binding::Fmi2Binding,
+}
+
+impl std::fmt::Debug for Fmu {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Fmu")
+            .field("file", &self.file)
+            .field("model_identifier", &self.model_description.model_identifier)
+            .finish_non_exhaustive()
+    }
 }
 
 impl Fmu {
@@ -35,10 +47,18 @@ impl Fmu {
                 reason: e.to_string(),
             })?;
         let model_description = ModelDescription::parse(&xml, file)?;
+        let loaded = import
+            .binding(&model_description.model_identifier)
+            .map_err(|e| Error::Load {
+                component: component.to_owned(),
+                file: file.to_owned(),
+                reason: e.to_string(),
+            })?;
         Ok(Fmu {
             file: file.to_owned(),
             import,
             model_description,
+            _loaded: loaded,
         })
     }
 

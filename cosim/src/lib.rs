@@ -28,7 +28,7 @@ pub mod system;
 pub use fmu::Fmu;
 pub use log::LogMessage;
 pub use ssp::{Connection, Parameter, Value};
-pub use system::{Failure, Ordering, Recording, Run, RunSettings, System};
+pub use system::{Alone, Failure, Ordering, Recording, Run, RunSettings, System};
 
 /// Everything that stops a load or a run; each names the file, the
 /// component and the variable concerned.
@@ -73,6 +73,28 @@ pub enum Error {
     },
     #[error("{0}")]
     Settings(String),
+}
+
+/// CPU seconds the calling thread has used (wall seconds since the first
+/// call where the platform has no thread clock): what the benchmarks
+/// measure, so that other jobs on a shared machine do not count.
+pub fn cpu_time() -> f64 {
+    #[cfg(unix)]
+    {
+        let mut t = libc::timespec {
+            tv_sec: 0,
+            tv_nsec: 0,
+        };
+        // SAFETY: clock_gettime writes one timespec to the pointer it is given.
+        if unsafe { libc::clock_gettime(libc::CLOCK_THREAD_CPUTIME_ID, &mut t) } == 0 {
+            return t.tv_sec as f64 + t.tv_nsec as f64 * 1e-9;
+        }
+    }
+    static START: std::sync::OnceLock<std::time::Instant> = std::sync::OnceLock::new();
+    START
+        .get_or_init(std::time::Instant::now)
+        .elapsed()
+        .as_secs_f64()
 }
 
 fn messages_suffix(messages: &[String]) -> String {

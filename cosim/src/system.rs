@@ -21,8 +21,12 @@
 //!   would set them.
 //!
 //! Recorded variables are read at every communication point: in Gauss-Seidel
-//! after the FMU's inputs of that point are set, in the Jacobi orderings right
-//! after its step.
+//! after the FMU's inputs of that point are set (a value read before that and
+//! not depending directly on those inputs is not read again), in the Jacobi
+//! orderings right after its step. Only what the connections and the
+//! recording need is read, each FMU's values of one type in one call, into
+//! buffers allocated before the first step: record fewer variables
+//! ([`RunSettings::record`]) and a step costs less.
 
 use std::collections::HashMap;
 use std::path::{Path, PathBuf};
@@ -339,13 +343,26 @@ impl System {
     /// Run once. The FMUs are instantiated afresh (the extracted files are
     /// reused), so a System runs any number of times, from any thread.
     pub fn run(&self, settings: &RunSettings) -> Result<Run, Failure> {
+        self.run_capturing(settings, false)
+    }
+
+    /// A run that also keeps, when `capture`, the connector values each step
+    /// starts with (for [`System::fmus_alone`]).
+    fn run_capturing(&self, settings: &RunSettings, capture: bool) -> Result<Run, Failure> {
         let n_steps = settings.steps()?;
         let mut parameters = self.resolve_parameters(&self.parameters)?;
         parameters.extend(self.resolve_parameters(&settings.parameters)?);
         let plan = self.plan(settings)?;
         let _ = crate::log::take(); // messages of earlier calls on this thread are not this run's
         let mut instances: Vec<Instance> = Vec::with_capacity(self.components.len());
-        let result = self.run_with(settings, n_steps, &parameters, &plan, &mut instances);
+        let result = self.run_with(
+            settings,
+            n_steps,
+            &parameters,
+            &plan,
+            &mut instances,
+            capture,
+        );
         for instance in &mut instances {
             // As the Python master: an instance in the error state may refuse; free it anyway.
             let _ = instance.terminate();
@@ -366,6 +383,104 @@ impl System {
         }
     }
 
+    /// Component `c` instantiated, its parameters set and initialized.
+    fn start(
+        &self,
+        c: usize,
+        settings: &RunSettings,
+        parameters: &[(usize, u32, Typed)],
+    ) -> Result<Instance, Error> {
+        let component = &self.components[c];
+        let md = &component.fmu.model_description;
+        let mut instance = component.fmu.instantiate(&component.name)?;
+        // Warnings and discards are logged only in enabled categories (errors always are).
+        let wanted: Vec<&str> = md
+            .log_categories
+            .iter()
+            .map(String::as_str)
+            .filter(|c| *c == "logStatusWarning" || *c == "logStatusDiscard")
+            .collect();
+        if !wanted.is_empty() {
+            instance.set_debug_logging(&wanted)?;
+        }
+        instance.setup_experiment(settings.start_time)?;
+        for (_, vr, value) in parameters.iter().filter(|(pc, ..)| *pc == c) {
+            match *value {
+                Typed::Real(x) => instance.set_real(&[*vr], &[x])?,
+                Typed::Int(i) => instance.set_integer(&[*vr], &[i])?,
+                Typed::Bool(b) => instance.set_boolean(&[*vr], &[i32::from(b)])?,
+            }
+        }
+        instance.enter_initialization_mode()?;
+        instance.exit_initialization_mode()?;
+        Ok(instance)
+    }
+
+    /// What the FMUs cost on their own, without a master: the coupled run,
+    /// then each FMU instantiated and initialized again and stepped alone
+    /// through the same communication points, its connected inputs set before
+    /// each step to the values the coupled run gave it (one fmi2Set call per
+    /// type, then fmi2DoStep; nothing read). Each component's time covers
+    /// that loop only; its recorded variables are read once at the end, and
+    /// equal the coupled run's last row bit for bit (the FMU did the same
+    /// work). With `read`, each FMU also has what the coupled run reads of it
+    /// (its connected and recorded variables) read after each step, in the
+    /// same calls: what a master's reads cost inside the FMU.
+    pub fn fmus_alone(
+        &self,
+        settings: &RunSettings,
+        read: bool,
+    ) -> Result<(Run, Vec<Alone>), Failure> {
+        let n_steps = settings.steps()?;
+        let mut parameters = self.resolve_parameters(&self.parameters)?;
+        parameters.extend(self.resolve_parameters(&settings.parameters)?);
+        let plan = self.plan(settings)?;
+        let mut run = self.run_capturing(settings, true)?;
+        let inputs = run.inputs.take().expect("a capturing run keeps its inputs");
+        let mut alone = Vec::new();
+        for c in 0..self.components.len() {
+            let _ = crate::log::take();
+            let mut instance = self.start(c, settings, &parameters)?;
+            let mut state = State::new(&plan, &self.links, 0);
+            let (t0, h) = (settings.start_time, settings.step);
+            let mut t = t0;
+            let started = crate::cpu_time();
+            for k in 0..n_steps {
+                state.load_connectors(&inputs, k);
+                state.push(&plan.pushes[c], &mut instance)?;
+                instance.do_step(t, h)?;
+                if read {
+                    state.fetch(&plan.final_fetch[c], &mut instance)?;
+                }
+                // the coupled run's clock: t0 + k h, or accumulated
+                t = match settings.ordering {
+                    Ordering::GaussSeidel => t0 + (k + 1) as f64 * h,
+                    Ordering::Jacobi | Ordering::JacobiIvp => t + h,
+                };
+            }
+            let seconds = crate::cpu_time() - started;
+            if inputs.rows > n_steps {
+                // Gauss-Seidel records the last point with its inputs set.
+                state.load_connectors(&inputs, n_steps);
+                state.push(&plan.pushes[c], &mut instance)?;
+            }
+            state.fetch(&plan.final_fetch[c], &mut instance)?;
+            let last = (0..plan.columns.len())
+                .filter(|&j| plan.record_component[j] == c)
+                .map(|j| (plan.columns[j].clone(), state.value(plan.record_final[j])))
+                .collect();
+            let _ = instance.terminate();
+            alone.push(Alone {
+                component: self.components[c].name.clone(),
+                seconds,
+                steps: n_steps,
+                last,
+            });
+        }
+        let _ = crate::log::take();
+        Ok((run, alone))
+    }
+
     fn run_with(
         &self,
         settings: &RunSettings,
@@ -373,31 +488,10 @@ impl System {
         parameters: &[(usize, u32, Typed)],
         plan: &Plan,
         instances: &mut Vec<Instance>,
+        capture: bool,
     ) -> Result<Run, Failure> {
-        for (c, component) in self.components.iter().enumerate() {
-            let md = &component.fmu.model_description;
-            let mut instance = component.fmu.instantiate(&component.name)?;
-            // Warnings and discards are logged only in enabled categories (errors always are).
-            let wanted: Vec<&str> = md
-                .log_categories
-                .iter()
-                .map(String::as_str)
-                .filter(|c| *c == "logStatusWarning" || *c == "logStatusDiscard")
-                .collect();
-            if !wanted.is_empty() {
-                instance.set_debug_logging(&wanted)?;
-            }
-            instance.setup_experiment(settings.start_time)?;
-            for (_, vr, value) in parameters.iter().filter(|(pc, ..)| *pc == c) {
-                match *value {
-                    Typed::Real(x) => instance.set_real(&[*vr], &[x])?,
-                    Typed::Int(i) => instance.set_integer(&[*vr], &[i])?,
-                    Typed::Bool(b) => instance.set_boolean(&[*vr], &[i32::from(b)])?,
-                }
-            }
-            instance.enter_initialization_mode()?;
-            instance.exit_initialization_mode()?;
-            instances.push(instance);
+        for c in 0..self.components.len() {
+            instances.push(self.start(c, settings, parameters)?);
         }
         let mut after_init = Vec::new();
         for &(c, v) in &plan.after_init {
@@ -423,7 +517,10 @@ impl System {
             };
             after_init.push((format!("{}.{}", self.components[c].name, var.name), value));
         }
-        let mut state = State::new(plan, &self.links, n_steps, settings.time_fmu_calls);
+        let mut state = State::new(plan, &self.links, n_steps);
+        if capture {
+            state.inputs = Some(Inputs::default());
+        }
         let outcome = match settings.ordering {
             Ordering::GaussSeidel => {
                 self.gauss_seidel(plan, &mut state, instances, settings, n_steps)
@@ -436,9 +533,7 @@ impl System {
             recording: state.recording,
             after_init,
             log: Vec::new(),
-            fmu_seconds: settings
-                .time_fmu_calls
-                .then_some((state.do_step_seconds, state.get_set_seconds)),
+            inputs: state.inputs,
         };
         match outcome {
             Ok(()) => Ok(run),
@@ -462,11 +557,12 @@ impl System {
             let t = t0 + k as f64 * h;
             self.propagate(plan, &plan.point, state, instances)?;
             state.record(plan, t);
+            state.capture(); // the last point's too: its values are recorded
             if k == n_steps {
                 break;
             }
             for instance in instances.iter_mut() {
-                state.do_step(instance, t, h)?;
+                instance.do_step(t, h)?;
             }
         }
         Ok(())
@@ -490,9 +586,10 @@ impl System {
         }
         state.record(plan, t);
         for _ in 0..n_steps {
+            state.capture();
             for (c, instance) in instances.iter_mut().enumerate() {
                 state.push(&plan.pushes[c], instance)?;
-                state.do_step(instance, t, h)?;
+                instance.do_step(t, h)?;
                 state.fetch(&plan.final_fetch[c], instance)?;
             }
             // The connections apply only after every FMU has stepped.
@@ -671,9 +768,6 @@ pub struct RunSettings {
     /// `component.variable` names read once after initialization; None:
     /// every calculated parameter.
     pub after_init: Option<Vec<String>>,
-    /// Measure the time spent inside the FMUs' fmi2DoStep and get/set calls
-    /// of the loop (for benchmarks: two clock reads per call).
-    pub time_fmu_calls: bool,
 }
 
 impl RunSettings {
@@ -686,7 +780,6 @@ impl RunSettings {
             parameters: Vec::new(),
             record: None,
             after_init: None,
-            time_fmu_calls: false,
         }
     }
 
@@ -757,9 +850,30 @@ pub struct Run {
     pub after_init: Vec<(String, Value)>,
     /// Every message the FMUs logged during the run.
     pub log: Vec<LogMessage>,
-    /// Seconds spent inside fmi2DoStep, and inside the loop's fmi2Get/Set
-    /// calls, when [`RunSettings::time_fmu_calls`].
-    pub fmu_seconds: Option<(f64, f64)>,
+    /// The connector values each step started with (for [`System::fmus_alone`]).
+    pub(crate) inputs: Option<Inputs>,
+}
+
+/// One FMU stepped alone ([`System::fmus_alone`]).
+#[derive(Clone, Debug)]
+pub struct Alone {
+    pub component: String,
+    /// CPU seconds ([`crate::cpu_time`]) of its loop of input sets and
+    /// fmi2DoStep calls (and reads).
+    pub seconds: f64,
+    pub steps: usize,
+    /// Its recorded variables (`component.variable`) after the last step.
+    pub last: Vec<(String, f64)>,
+}
+
+/// Connector values, one row of each type per step (and, in Gauss-Seidel,
+/// one for the last point), row-major.
+#[derive(Clone, Debug, Default)]
+pub(crate) struct Inputs {
+    rows: usize,
+    real: Vec<f64>,
+    int: Vec<i32>,
+    bool: Vec<i32>,
 }
 
 /// A run that stopped: the error names the component and carries its
@@ -825,8 +939,11 @@ struct Plan {
     /// Per link: the slot of its source value in `point`, and in `final_fetch`.
     point_source: Vec<usize>,
     final_source: Vec<usize>,
-    /// Per recorded column: (kind, slot in `final_fetch`).
+    /// Per recorded column: (kind, slot) where the ordering reads it.
     record: Vec<(Kind, usize)>,
+    /// Per recorded column: (kind, slot in `final_fetch`), and its component.
+    record_final: Vec<(Kind, usize)>,
+    record_component: Vec<usize>,
     columns: Vec<String>,
     after_init: Vec<(usize, usize)>,
     slots: [usize; 3],
@@ -907,6 +1024,8 @@ impl System {
         let mut point = Vec::new();
         let mut known: HashMap<(usize, usize), usize> = HashMap::new(); // (c, v) -> fetch
         let mut pushed = vec![false; n];
+        let mut read_early: Vec<Vec<bool>> =
+            (0..n).map(|c| vec![false; md(c).variables.len()]).collect();
         let mut point_source = vec![0; self.links.len()];
         while pushed.iter().any(|p| !p) {
             let ready = (0..n).find(|&c| {
@@ -926,8 +1045,23 @@ impl System {
                         slot_in(&fetches[known[&(link.src, link.src_var)]], link.src_var).1;
                 }
                 pushed[c] = true;
+                // A value read earlier in this point stays valid unless it
+                // depends directly on an input just set: only the others are
+                // read now (none for a plant whose recorded outputs are its
+                // states).
+                let set_now: Vec<usize> = inputs_of(c)
+                    .iter()
+                    .map(|&l| self.links[l].dst_var)
+                    .collect();
                 let vars: Vec<usize> = (0..md(c).variables.len())
-                    .filter(|&v| needed[c][v])
+                    .filter(|&v| {
+                        needed[c][v]
+                            && (!read_early[c][v]
+                                || md(c)
+                                    .direct_dependencies(v)
+                                    .iter()
+                                    .any(|d| set_now.contains(d)))
+                    })
                     .collect();
                 if !vars.is_empty() {
                     for &v in &vars {
@@ -975,13 +1109,18 @@ impl System {
                     ),
                 ));
             };
-            // Only the outputs that depend on no unset input are known now.
+            // Only the outputs that depend on no unset input are known now;
+            // everything else it needs is read too (in the same calls), for
+            // the values that turn out not to depend on its inputs.
             for &v in &vars {
                 known.insert((c, v), fetches.len());
             }
             let all: Vec<usize> = (0..md(c).variables.len())
                 .filter(|&v| needed[c][v])
                 .collect();
+            for &v in &all {
+                read_early[c][v] = true;
+            }
             point.push(Action::Fetch(fetches.len()));
             fetches.push(new_fetch(c, all));
         }
@@ -1002,28 +1141,19 @@ impl System {
             .iter()
             .map(|l| slot_in(&final_fetch[l.src], l.src_var).1)
             .collect();
-        // Recorded values: Gauss-Seidel's last read of each FMU is its final
-        // set of variables too, so both orderings record from the same slots.
-        let gs_last: Vec<Option<usize>> = (0..n)
-            .map(|c| {
-                point.iter().rev().find_map(|a| match a {
-                    Action::Fetch(f)
-                        if fetches[*f].comp == c && fetches[*f].vars == final_fetch[c].vars =>
-                    {
-                        Some(*f)
-                    }
-                    _ => None,
-                })
-            })
-            .collect();
+        // Recorded values: in Gauss-Seidel each from the last read of it in
+        // the point.
+        let mut last_read: HashMap<(usize, usize), usize> = HashMap::new();
+        for action in &point {
+            if let Action::Fetch(f) = *action {
+                for &v in &fetches[f].vars {
+                    last_read.insert((fetches[f].comp, v), f);
+                }
+            }
+        }
         let record_gs: Vec<(Kind, usize)> = record_order
             .iter()
-            .map(|&(c, v)| {
-                slot_in(
-                    &fetches[gs_last[c].expect("each FMU is read last with all it records")],
-                    v,
-                )
-            })
+            .map(|&(c, v)| slot_in(&fetches[last_read[&(c, v)]], v))
             .collect();
         let record_final: Vec<(Kind, usize)> = record_order
             .iter()
@@ -1031,8 +1161,9 @@ impl System {
             .collect();
         let record = match settings.ordering {
             Ordering::GaussSeidel => record_gs,
-            _ => record_final,
+            _ => record_final.clone(),
         };
+        let record_component = record_order.iter().map(|&(c, _)| c).collect();
         let columns = record_order
             .iter()
             .map(|&(c, v)| format!("{}.{}", self.components[c].name, md(c).variables[v].name))
@@ -1074,6 +1205,8 @@ impl System {
             point_source,
             final_source,
             record,
+            record_final,
+            record_component,
             columns,
             after_init,
             slots,
@@ -1094,14 +1227,12 @@ struct State {
     scratch_int: Vec<i32>,
     scratch_bool: Vec<i32>,
     recording: Recording,
-    timed: bool,
-    do_step_seconds: f64,
-    get_set_seconds: f64,
+    inputs: Option<Inputs>,
 }
 
 impl State {
     /// Everything allocated up front: a step allocates nothing.
-    fn new(plan: &Plan, links: &[Link], n_steps: usize, timed: bool) -> State {
+    fn new(plan: &Plan, links: &[Link], n_steps: usize) -> State {
         let count = |k: Kind| links.iter().filter(|l| l.kind == k).count();
         let rows = n_steps + 1;
         State {
@@ -1120,43 +1251,11 @@ impl State {
                 time: Vec::with_capacity(rows),
                 values: Vec::with_capacity(rows * plan.columns.len()),
             },
-            timed,
-            do_step_seconds: 0.0,
-            get_set_seconds: 0.0,
+            inputs: None,
         }
-    }
-
-    fn do_step(&mut self, instance: &mut Instance, t: f64, h: f64) -> Result<(), Error> {
-        if !self.timed {
-            return instance.do_step(t, h);
-        }
-        let started = std::time::Instant::now();
-        let result = instance.do_step(t, h);
-        self.do_step_seconds += started.elapsed().as_secs_f64();
-        result
     }
 
     fn fetch(&mut self, f: &Fetch, instance: &mut Instance) -> Result<(), Error> {
-        if !self.timed {
-            return self.fetch_values(f, instance);
-        }
-        let started = std::time::Instant::now();
-        let result = self.fetch_values(f, instance);
-        self.get_set_seconds += started.elapsed().as_secs_f64();
-        result
-    }
-
-    fn push(&mut self, p: &Push, instance: &mut Instance) -> Result<(), Error> {
-        if !self.timed {
-            return self.push_values(p, instance);
-        }
-        let started = std::time::Instant::now();
-        let result = self.push_values(p, instance);
-        self.get_set_seconds += started.elapsed().as_secs_f64();
-        result
-    }
-
-    fn fetch_values(&mut self, f: &Fetch, instance: &mut Instance) -> Result<(), Error> {
         let [real, int, bool] = &f.vrs;
         if !real.is_empty() {
             let at = f.at[Kind::Real as usize];
@@ -1173,7 +1272,7 @@ impl State {
         Ok(())
     }
 
-    fn push_values(&mut self, p: &Push, instance: &mut Instance) -> Result<(), Error> {
+    fn push(&mut self, p: &Push, instance: &mut Instance) -> Result<(), Error> {
         let [real, int, bool] = &p.vrs;
         if !real.is_empty() {
             self.scratch_real.clear();
@@ -1202,6 +1301,37 @@ impl State {
         Ok(())
     }
 
+    /// Keeps the connector values this step starts with, or the last point
+    /// has (a capturing run).
+    fn capture(&mut self) {
+        if let Some(inputs) = &mut self.inputs {
+            inputs.rows += 1;
+            inputs.real.extend_from_slice(&self.connector_real);
+            inputs.int.extend_from_slice(&self.connector_int);
+            inputs.bool.extend_from_slice(&self.connector_bool);
+        }
+    }
+
+    /// The connector values step `k` of a capturing run started with.
+    fn load_connectors(&mut self, inputs: &Inputs, k: usize) {
+        fn row<T: Copy>(to: &mut [T], from: &[T], k: usize) {
+            let n = to.len();
+            to.copy_from_slice(&from[k * n..(k + 1) * n]);
+        }
+        row(&mut self.connector_real, &inputs.real, k);
+        row(&mut self.connector_int, &inputs.int, k);
+        row(&mut self.connector_bool, &inputs.bool, k);
+    }
+
+    /// A read value as recorded (f64).
+    fn value(&self, (kind, slot): (Kind, usize)) -> f64 {
+        match kind {
+            Kind::Real => self.real[slot],
+            Kind::Int => f64::from(self.int[slot]),
+            Kind::Bool => f64::from(self.bool[slot]),
+        }
+    }
+
     /// The connector value of `link` from the read value in `source`.
     fn connect(&mut self, link: &Link, source: usize) {
         match link.kind {
@@ -1213,12 +1343,8 @@ impl State {
 
     fn record(&mut self, plan: &Plan, t: f64) {
         self.recording.time.push(t);
-        for &(kind, slot) in &plan.record {
-            let value = match kind {
-                Kind::Real => self.real[slot],
-                Kind::Int => f64::from(self.int[slot]),
-                Kind::Bool => f64::from(self.bool[slot]),
-            };
+        for &column in &plan.record {
+            let value = self.value(column);
             self.recording.values.push(value);
         }
     }

@@ -129,6 +129,68 @@ fn gauss_seidel_has_no_extra_delay_and_jacobi_starts_with_zero_connectors() {
     assert!(theta2(&jacobi)[1] != theta2(&gs)[1]);
 }
 
+/// Recording a few variables reads less (in Gauss-Seidel the plant's states
+/// only once per point) but gives the same values as recording every output.
+#[test]
+fn recording_fewer_variables_changes_no_value() {
+    let system = System::from_ssp(&dist_ssp()).unwrap();
+    let few = [
+        "plant.omega2",
+        "controller.u",
+        "plant.theta2",
+        "plant.current",
+    ];
+    for ordering in Ordering::ALL {
+        let every = system.run(&settings(ordering, 2.0)).unwrap();
+        let mut chosen = settings(ordering, 2.0);
+        chosen.record = Some(few.map(String::from).to_vec());
+        let run = system.run(&chosen).unwrap();
+        assert_eq!(run.recording.columns, few);
+        assert_eq!(run.recording.time, every.recording.time);
+        for name in few {
+            // bit for bit: both are the FMUs' own values
+            assert_eq!(
+                run.recording.column(name),
+                every.recording.column(name),
+                "{ordering}: {name}"
+            );
+        }
+    }
+}
+
+/// Each FMU stepped alone with its inputs replayed does the coupled run's
+/// work: it ends where the coupled run ends, bit for bit, in every ordering.
+#[test]
+fn fmus_stepped_alone_replay_the_coupled_run() {
+    let system = System::from_ssp(&dist_ssp()).unwrap();
+    for ordering in Ordering::ALL {
+        for read in [false, true] {
+            let (run, alone) = system.fmus_alone(&settings(ordering, 1.0), read).unwrap();
+            let rows = run.recording.rows();
+            assert_eq!(
+                alone
+                    .iter()
+                    .map(|a| a.component.as_str())
+                    .collect::<Vec<_>>(),
+                ["plant", "controller"]
+            );
+            for a in &alone {
+                assert_eq!(a.steps, 1000);
+                assert!(a.seconds > 0.0, "{}: timed", a.component);
+                assert!(!a.last.is_empty());
+                for (name, value) in &a.last {
+                    let column = run.recording.column(name).unwrap();
+                    assert_eq!(
+                        value.to_bits(),
+                        column[rows - 1].to_bits(),
+                        "{ordering}: {name}"
+                    );
+                }
+            }
+        }
+    }
+}
+
 #[test]
 fn the_parameter_set_and_set_values_are_applied() {
     let system = System::from_ssp(&dist_ssp()).unwrap();

@@ -1,18 +1,26 @@
-"""The 10 s paper loop at 1 kHz (discrete LQR Q3, x0 = [0, 0.1, 0, 0]) three ways, side by side:
+"""The 10 s paper loop at 1 kHz (discrete LQR Q3, x0 = [0, 0.1, 0, 0]) every way, side by side:
 
     python -m rip.bench [--runs N]
 
-- native: the Rust master (cosim/) through rip.native.Loop (FMUs extracted once), the
-  Result built as rip.simulate builds it, and the bare extension call (rip_cosim);
-- fmpy: the Python master on fmpy (rip.simulate), the same FMUs and calls;
+- the FMUs alone: each stepped through the 10 000 steps with its inputs replayed from a coupled
+  run (fmi2Set + fmi2DoStep, nothing read: rip_cosim System.fmus_alone), the floor any master
+  pays; "+ reads" adds, in those runs alone, reading what the loop reads of each FMU (these FMUs
+  compute their outputs when they are read);
+- native: the Rust master (cosim/) through the extension rip_cosim, recording the states, u,
+  effort and cost (what rip.metrics needs, rip.metrics.NEEDS), and through rip.native.Loop.run,
+  which records every output and builds the Result as rip.simulate does;
+- fmpy: the Python master on fmpy (rip.simulate), the same FMUs and calls, the same Result;
 - scipy: what a Python user writes without FMUs: the same sampled loop, u(t_k) = -K x(t_k)
   held over each 1 ms step, the nonlinear plant integrated by solve_ivp (RK45) step by step.
 
-CPU time of this process (time.process_time), median of repeated runs. Prints the figures;
-no target is asserted.
+CPU time of this process (time.process_time; the FMUs alone: of the thread running them),
+median of repeated runs, taken in turns so that a change of load falls on all alike. Prints
+the figures and how they compare with the targets (1,000x real time, the master <= 20 % over
+the FMUs' doStep, >= 30x fmpy, >= 100x scipy); nothing is asserted.
 """
 
 import argparse
+import os
 import time
 
 import numpy as np
@@ -20,6 +28,7 @@ from scipy.integrate import solve_ivp
 
 from . import paper
 from .master import simulate
+from .metrics import NEEDS
 from .native import Loop
 
 STOP, STEP, Q3 = 10.0, 1e-3, (100, 20, 10, 1)
@@ -69,7 +78,8 @@ def scipy_loop(k, x0, p, rtol=1e-8, atol=1e-10):
 
 def main(argv=None):
     parser = argparse.ArgumentParser(prog="python -m rip.bench", description=__doc__.split("\n\n")[0])
-    parser.add_argument("--runs", type=int, default=11, help="native runs per figure (default: %(default)s)")
+    parser.add_argument("--runs", type=int, default=21, help="native runs per figure (default: %(default)s)")
+    parser.add_argument("--fmpy-runs", type=int, default=3, help="fmpy runs (default: %(default)s)")
     args = parser.parse_args(argv)
     loop = Loop()
     scenario = dict(design="dlqr", q=Q3, r=1.0, x0=(0, 0.1, 0, 0), stop_time=STOP, step=STEP)
@@ -77,13 +87,23 @@ def main(argv=None):
     params = paper.ssp_parameters()["plant"]
     table2 = {n: params[n] for n in ("m1", "l1", "c1", "J1", "m2", "l2", "c2", "J2", "Rm", "Kb", "Kt", "g")}
     table2.update(b1=0.0, b2=0.0)
-
-    native = cpu_time(lambda: loop.run(**scenario), args.runs)
     # the same scenario as the extension's own argument list
     parameters = [("plant", "theta2_0", 0.1), ("controller", "design", "dlqr")] + [
         ("controller", f"q{i}", float(q)) for i, q in enumerate(Q3, start=1)] + [("controller", "r", 1.0)]
-    bare = cpu_time(lambda: loop.system.run(STOP, STEP, "gauss-seidel", parameters=parameters), args.runs)
-    fmpy = cpu_time(lambda: simulate(**scenario), 3)
+    system, record = loop.system, list(NEEDS)
+
+    samples = {k: [] for k in ("plant", "controller", "reads", "init", "raw", "loop")}
+    for _ in range(args.runs):
+        alone = dict(system.fmus_alone(STOP, STEP, parameters=parameters, record=record))
+        samples["plant"].append(alone["plant"])
+        samples["controller"].append(alone["controller"])
+        reading = dict(system.fmus_alone(STOP, STEP, parameters=parameters, record=record, read=True))
+        samples["reads"].append(sum(reading.values()) - sum(alone.values()))
+        samples["init"].append(cpu_time(lambda: system.run(STEP, STEP, parameters=parameters, record=record), 1))
+        samples["raw"].append(cpu_time(lambda: system.run(STOP, STEP, parameters=parameters, record=record), 1))
+        samples["loop"].append(cpu_time(lambda: loop.run(**scenario), 1))
+    m = {k: float(np.median(v)) for k, v in samples.items()}
+    fmpy = cpu_time(lambda: simulate(**scenario), args.fmpy_runs)
     xs = None
 
     def run_scipy():
@@ -93,16 +113,40 @@ def main(argv=None):
     scipy = cpu_time(run_scipy, 1)
     gap = np.abs(xs - reference.state).max()
 
-    print(f"10 s closed loop at 1 kHz, discrete LQR Q3 (CPU time, median; native {args.runs} runs, fmpy 3, scipy 1)")
+    load = os.getloadavg()[0] if hasattr(os, "getloadavg") else float("nan")
+    print(f"10 s closed loop at 1 kHz, discrete LQR Q3: CPU time per run, median (native {args.runs} runs, "
+          f"fmpy {args.fmpy_runs}, scipy 1); load average {load:.1f} on {os.cpu_count()} cores")
+    stepping = m["plant"] + m["controller"]
+    native = m["raw"]
     rows = [
-        ("native (rip.native.Loop.run -> Result)", native),
-        ("native (rip_cosim System.run, raw)", bare),
-        ("fmpy master (rip.simulate)", fmpy),
-        ("scipy solve_ivp loop (RK45, rtol 1e-8)", scipy),
+        ("FMUs alone: plant fmi2DoStep (inputs replayed)", m["plant"], ""),
+        ("FMUs alone: controller fmi2DoStep (inputs replayed)", m["controller"], ""),
+        ("FMUs alone: + reading what the loop reads of them", m["reads"], ""),
+        ("native: instantiation and initialization", m["init"], ""),
+        ("native master (rip_cosim, records states, u)", native,
+         f"loop {1e3 * (native - m['init']):.2f} ms = doStep + {100 * ((native - m['init']) / stepping - 1):.0f} %"),
+        ("native master (rip.native.Loop.run -> Result)", m["loop"], "every output, the Result built"),
+        ("fmpy master (rip.simulate -> Result)", fmpy, ""),
+        ("scipy solve_ivp loop (RK45, rtol 1e-8)", scipy, ""),
     ]
-    print(f"{'engine':42s} {'ms per run':>11s} {'x real time':>12s} {'native is x faster':>19s}")
-    for name, t in rows:
-        print(f"{name:42s} {t * 1e3:11.2f} {STOP / t:12.0f} {t / native:19.1f}")
+    print(f"{'':52s} {'ms per run':>10s} {'x real time':>11s}")
+    for name, t, note in rows:
+        print(f"{name:52s} {t * 1e3:10.2f} {STOP / t:11.0f}  {note}")
+    own = (native - m["init"]) / (stepping + m["reads"]) - 1
+
+    def verdict(ok):
+        return "met" if ok else "MISSED"
+
+    print("targets:")
+    print(f"  native >= 1000x real time (<= 10 ms):    {STOP / native:7.0f}x  {verdict(native <= 0.01)}")
+    over = (native - m["init"]) / stepping - 1
+    print(f"  master adds <= 20 % to the FMUs' doStep: {100 * over:6.0f} %  {verdict(over <= 0.2)}"
+          f"  (of which the FMUs computing what is read: {100 * m['reads'] / stepping:.0f} %, "
+          f"the master's own work: {100 * own:.0f} % of doStep + reads)")
+    print(f"  >= 30x the fmpy master (Result to Result): {fmpy / m['loop']:6.0f}x  {verdict(fmpy / m['loop'] >= 30)}"
+          f"  ({fmpy / native:.0f}x recording states and u)")
+    print(f"  >= 100x the scipy loop:                  {scipy / native:7.0f}x  {verdict(scipy / native >= 100)}"
+          f"  ({scipy / m['loop']:.0f}x with the Result of every output)")
     print(f"scipy loop against the FMUs: max |x difference| {gap:.2e} (rad, rad/s)")
 
 

@@ -26,6 +26,9 @@ Definitions (the report repeats them):
 import numpy as np
 
 BAND = 0.002  # rad
+# The outputs compute() reads of a run (a sweep records only these: rip.native.Loop.run_batch).
+NEEDS = ("plant.theta1", "plant.theta2", "plant.omega1", "plant.omega2", "controller.u", "controller.effort",
+         "controller.cost")
 
 
 class Hermite:

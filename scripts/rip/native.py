@@ -101,12 +101,15 @@ class Loop:
         return self._result(raw, plant_values, controller_values, stop_time, step, ordering, start_time)
 
     def run_batch(self, scenarios, stop_time=10.0, step=1e-3, ordering="gauss-seidel", start_time=0.0,
-                  errors="raise"):
+                  errors="raise", record=None):
         """Many runs in one native call: scenarios is a list of dicts of run()'s scenario arguments
         (design, x0, plant_parameters, controller_parameters, poles, q, r, gains); the time grid
         and ordering are shared. Returns the Results in the same order. errors='raise' raises the
         first failed run's error (StepRefused for a refused step, with .result the run so far);
-        errors='keep' puts it in the list in place of the Result."""
+        errors='keep' puts it in the list in place of the Result. record: the outputs to keep,
+        as 'plant.NAME' / 'controller.NAME' (None: every output); the master then reads only
+        those and what the connections need (rip.metrics.NEEDS is what the metrics use), and
+        each Result's plant and controller arrays hold only them, with the same values."""
         if errors not in ("raise", "keep"):
             raise ValueError(f"errors {errors!r}: must be 'raise' or 'keep'")
         _check_grid(ordering, stop_time, step, start_time)
@@ -116,7 +119,8 @@ class Loop:
             values.append((plant_values, controller_values))
         try:
             raws = self.system.run_batch([_parameters(p, c) for p, c in values], stop_time, step, ordering,
-                                         start_time, after_init=self.after_init)
+                                         start_time, after_init=self.after_init,
+                                         record=None if record is None else list(record))
         except rip_cosim.CosimError as e:
             raise SimulationError(str(e)) from e
         results = []
@@ -136,7 +140,7 @@ class Loop:
         table = np.frombuffer(raw["values"], dtype=np.float64).reshape(raw["rows"], len(columns))
         parts = {}
         for c in COMPONENTS:
-            names = self.outputs[c]
+            names = [n for n in self.outputs[c] if f"{c}.{n}" in columns]  # all, unless record chose
             rows = table[:, [columns.index(f"{c}.{n}") for n in names]]
             parts[c] = _to_structured(names, rows)
         after_init = dict(raw["after_init"])

@@ -103,7 +103,7 @@ def _native_rows(points):
     for (stop_time, step, ordering), members in groups.items():
         try:
             results = loop.run_batch([kw for _, kw in members], stop_time=stop_time, step=step, ordering=ordering,
-                                     errors="keep")
+                                     errors="keep", record=metrics.NEEDS)
         except (SimulationError, ValueError, KeyError) as e:  # the whole group refused: one row each
             results = [e] * len(members)
         for (i, _), result in zip(members, results, strict=True):

@@ -278,6 +278,42 @@ impl System {
         }
     }
 
+    /// What the FMUs cost on their own (cosim's `System::fmus_alone`): the
+    /// coupled run, then each FMU stepped alone through the same points with
+    /// its inputs replayed (fmi2Set + fmi2DoStep; with read=True also reading
+    /// what the coupled run reads of it). Returns [(component, CPU seconds of
+    /// that loop)], in component order.
+    #[pyo3(signature = (stop_time, step, ordering = "gauss-seidel", start_time = 0.0, parameters = None, record = None, read = false))]
+    #[allow(clippy::too_many_arguments)]
+    fn fmus_alone(
+        &self,
+        py: Python<'_>,
+        stop_time: f64,
+        step: f64,
+        ordering: &str,
+        start_time: f64,
+        parameters: Option<&Bound<'_, PyAny>>,
+        record: Option<Vec<String>>,
+        read: bool,
+    ) -> PyResult<Vec<(String, f64)>> {
+        let settings = Settings {
+            stop_time,
+            step,
+            ordering: ordering.parse().map_err(to_py_err)?,
+            start_time,
+            record,
+            after_init: Some(Vec::new()),
+        }
+        .with(parameters_of(parameters)?);
+        let (_, alone) = py
+            .detach(|| self.inner.fmus_alone(&settings, read))
+            .map_err(|f| CosimError::new_err(f.error.to_string()))?;
+        Ok(alone
+            .into_iter()
+            .map(|a| (a.component, a.seconds))
+            .collect())
+    }
+
     /// Many runs in one call, one per parameter set, without the GIL: a list
     /// of run dicts in the same order. A run that an FMU call stopped has its
     /// message in `error` and the data until then; a parameter set that cannot
