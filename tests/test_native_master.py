@@ -103,6 +103,41 @@ def test_recording_what_the_metrics_need_gives_the_same_values(loop, ordering):
     assert metrics.compute(few[1]) == metrics.compute(reference)
 
 
+
+@pytest.mark.parametrize("ordering", master.ORDERINGS)
+def test_a_set_point_step_natively_equals_fmpy(ordering):
+    """The master sets theta1_ref itself at every point (rip_cosim step_inputs): the same calls."""
+    scenario = dict(design="pole_placement", x0=(0, 0, 0, 0), stop_time=4.0, set_point=(0.5, 1.0),
+                    controller_parameters={"theta1_ref": 0.1}, ordering=ordering)
+    fmpy_run = rip.simulate(**scenario)
+    native_run = rip.simulate(**scenario, engine="native")
+    assert_same_run(fmpy_run, native_run)
+    i = int(np.searchsorted(native_run.time, 1.0 - 1e-12))
+    assert np.all(native_run.set_point[:i] == 0.1) and np.all(native_run.set_point[i:] == 0.5)
+    assert abs(native_run.plant["theta1"][-1] - 0.5) < 0.05  # the arm went there
+
+
+@pytest.mark.parametrize("ordering", ["gauss-seidel", "jacobi"])
+def test_an_arm_reference_fmu_natively_equals_fmpy(ordering):
+    scenario = dict(design="dlqr", x0=(0, 0, 0, 0), stop_time=3.0, ordering=ordering,
+                    reference_parameters={"profile": "square", "amplitude": 0.3, "period": 2.0, "start_time": 0.5})
+    fmpy_run = rip.simulate(**scenario)
+    native_run = rip.simulate(**scenario, engine="native")
+    assert_same_run(fmpy_run, native_run)
+    np.testing.assert_array_equal(native_run.outputs["reference"]["theta1_ref"],
+                                  fmpy_run.outputs["reference"]["theta1_ref"])
+    assert set(native_run.set_point) == {0.0, 0.3, -0.3}
+
+
+def test_step_inputs_are_checked(loop):
+    with pytest.raises(rip_cosim.CosimError, match=r"controller\.theta1: a step input cannot also be connected"):
+        loop.system.run(0.01, 1e-3, step_inputs=[("controller.theta1", 0.0, 1.0, 0.0)])
+    with pytest.raises(rip_cosim.CosimError, match=r"controller\.q1: a step input must be a Real input"):
+        loop.system.run(0.01, 1e-3, step_inputs=[("controller.q1", 0.0, 1.0, 0.0)])
+    with pytest.raises(rip_cosim.CosimError, match="there is no component"):
+        loop.system.run(0.01, 1e-3, step_inputs=[("arm.theta1_ref", 0.0, 1.0, 0.0)])
+
+
 def ssv_values():
     p = paper.ssp_parameters()
     return p["plant"], p["controller"]

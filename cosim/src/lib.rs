@@ -28,7 +28,7 @@ pub mod system;
 pub use fmu::Fmu;
 pub use log::LogMessage;
 pub use ssp::{Connection, Parameter, Value};
-pub use system::{Alone, Failure, Ordering, Recording, Run, RunSettings, System};
+pub use system::{Alone, Failure, Ordering, Recording, Run, RunSettings, StepInput, System};
 
 /// Everything that stops a load or a run; each names the file, the
 /// component and the variable concerned.

@@ -307,6 +307,58 @@ impl System {
         Ok((c, v))
     }
 
+    /// Each step input checked: a Real input of its FMU that no connection
+    /// drives, set once.
+    fn resolve_step_inputs(&self, steps: &[StepInput]) -> Result<Vec<Drive>, Error> {
+        let mut drives: Vec<Drive> = Vec::new();
+        for step in steps {
+            let (c, v) = self.locate(&step.variable, "step input")?;
+            let md = &self.components[c].fmu.model_description;
+            let var = &md.variables[v];
+            let (component, variable) = step.variable.split_once('.').expect("located");
+            let error = |reason: String| Error::Parameter {
+                component: component.to_owned(),
+                variable: variable.to_owned(),
+                reason,
+            };
+            if var.causality != "input" || var.var_type != VarType::Real {
+                return Err(error(format!(
+                    "a step input must be a Real input; it is a {} {}",
+                    var.var_type, var.causality
+                )));
+            }
+            if let Some(l) = self.links.iter().position(|l| l.dst == c && l.dst_var == v) {
+                return Err(error(format!(
+                    "a step input cannot also be connected ({})",
+                    describe(&self.connections[l])
+                )));
+            }
+            if drives
+                .iter()
+                .any(|d| d.comp == c && d.vr == var.value_reference)
+            {
+                return Err(error("is given two step inputs".into()));
+            }
+            if ![step.before, step.after, step.at]
+                .iter()
+                .all(|x| x.is_finite())
+            {
+                return Err(error(format!(
+                    "step input {} -> {} at {}: the values and the time must be finite",
+                    step.before, step.after, step.at
+                )));
+            }
+            drives.push(Drive {
+                comp: c,
+                vr: var.value_reference,
+                before: step.before,
+                after: step.after,
+                at: step.at,
+            });
+        }
+        Ok(drives)
+    }
+
     /// Each parameter checked against its FMU variable and converted to the
     /// variable's type.
     fn resolve_parameters(
@@ -448,6 +500,7 @@ impl System {
             for k in 0..n_steps {
                 state.load_connectors(&inputs, k);
                 state.push(&plan.pushes[c], &mut instance)?;
+                drive(&plan, c, &mut instance, t, h)?;
                 instance.do_step(t, h)?;
                 if read {
                     state.fetch(&plan.final_fetch[c], &mut instance)?;
@@ -463,6 +516,7 @@ impl System {
                 // Gauss-Seidel records the last point with its inputs set.
                 state.load_connectors(&inputs, n_steps);
                 state.push(&plan.pushes[c], &mut instance)?;
+                drive(&plan, c, &mut instance, t, h)?;
             }
             state.fetch(&plan.final_fetch[c], &mut instance)?;
             let last = (0..plan.columns.len())
@@ -555,7 +609,7 @@ impl System {
         let (t0, h) = (settings.start_time, settings.step);
         for k in 0..=n_steps {
             let t = t0 + k as f64 * h;
-            self.propagate(plan, &plan.point, state, instances)?;
+            self.propagate(plan, &plan.point, state, instances, t, h)?;
             state.record(plan, t);
             state.capture(); // the last point's too: its values are recorded
             if k == n_steps {
@@ -577,7 +631,8 @@ impl System {
         n_steps: usize,
     ) -> Result<(), Error> {
         if settings.ordering == Ordering::JacobiIvp {
-            self.propagate(plan, &plan.point, state, instances)?;
+            let (t0, h) = (settings.start_time, settings.step);
+            self.propagate(plan, &plan.point, state, instances, t0, h)?;
         }
         let h = settings.step;
         let mut t = settings.start_time;
@@ -589,6 +644,7 @@ impl System {
             state.capture();
             for (c, instance) in instances.iter_mut().enumerate() {
                 state.push(&plan.pushes[c], instance)?;
+                drive(plan, c, instance, t, h)?;
                 instance.do_step(t, h)?;
                 state.fetch(&plan.final_fetch[c], instance)?;
             }
@@ -604,15 +660,19 @@ impl System {
 
     /// One pass of the Gauss-Seidel actions: inputs set from the values just
     /// read, in the order of the connection graph.
+    #[allow(clippy::too_many_arguments)]
     fn propagate(
         &self,
         plan: &Plan,
         actions: &[Action],
         state: &mut State,
         instances: &mut [Instance],
+        t: f64,
+        h: f64,
     ) -> Result<(), Error> {
         for action in actions {
             match *action {
+                Action::Drive(c) => drive(plan, c, &mut instances[c], t, h)?,
                 Action::Fetch(f) => {
                     let fetch = &plan.fetches[f];
                     state.fetch(fetch, &mut instances[fetch.comp])?;
@@ -629,6 +689,14 @@ impl System {
         }
         Ok(())
     }
+}
+
+/// Sets the step inputs of component `c` to their values at t.
+fn drive(plan: &Plan, c: usize, instance: &mut Instance, t: f64, h: f64) -> Result<(), Error> {
+    for d in plan.drives.iter().filter(|d| d.comp == c) {
+        instance.set_real(&[d.vr], &[d.value(t, h)])?;
+    }
+    Ok(())
 }
 
 /// `a.x -> b.y`
@@ -768,6 +836,21 @@ pub struct RunSettings {
     /// `component.variable` names read once after initialization; None:
     /// every calculated parameter.
     pub after_init: Option<Vec<String>>,
+    /// Real inputs the master sets itself at every communication point (a
+    /// set-point step), after the component's connected inputs and before
+    /// its outputs are read.
+    pub step_inputs: Vec<StepInput>,
+}
+
+/// A Real input that steps from `before` to `after` at the first
+/// communication point t >= at (within 1e-9 of a step, as the Python master).
+#[derive(Clone, Debug, PartialEq)]
+pub struct StepInput {
+    /// `component.variable`
+    pub variable: String,
+    pub before: f64,
+    pub after: f64,
+    pub at: f64,
 }
 
 impl RunSettings {
@@ -780,6 +863,7 @@ impl RunSettings {
             parameters: Vec::new(),
             record: None,
             after_init: None,
+            step_inputs: Vec::new(),
         }
     }
 
@@ -926,6 +1010,8 @@ struct Push {
 enum Action {
     Fetch(usize),
     Push(usize),
+    /// The step inputs of a component (`Plan::drives`).
+    Drive(usize),
 }
 
 #[derive(Debug)]
@@ -947,12 +1033,39 @@ struct Plan {
     columns: Vec<String>,
     after_init: Vec<(usize, usize)>,
     slots: [usize; 3],
+    /// The step inputs, resolved.
+    drives: Vec<Drive>,
+}
+
+/// A [`StepInput`] resolved to its component and value reference.
+#[derive(Clone, Copy, Debug)]
+struct Drive {
+    comp: usize,
+    vr: u32,
+    before: f64,
+    after: f64,
+    at: f64,
+}
+
+impl Drive {
+    /// Its value at the communication point t (grid step h): as the Python
+    /// master computes it, `after` from the first point t >= at - 1e-9 h.
+    fn value(&self, t: f64, h: f64) -> f64 {
+        if t >= self.at - 1e-9 * h {
+            self.after
+        } else {
+            self.before
+        }
+    }
 }
 
 impl System {
     fn plan(&self, settings: &RunSettings) -> Result<Plan, Error> {
         let n = self.components.len();
         let md = |c: usize| &self.components[c].fmu.model_description;
+        let drives = self.resolve_step_inputs(&settings.step_inputs)?;
+        let has_drive = |c: usize| drives.iter().any(|d| d.comp == c);
+        let mut driven = vec![false; n];
         // What each component records, in the order of its ModelVariables.
         let mut recorded: Vec<Vec<bool>> =
             (0..n).map(|c| vec![false; md(c).variables.len()]).collect();
@@ -1038,6 +1151,11 @@ impl System {
                 if !inputs_of(c).is_empty() {
                     point.push(Action::Push(c));
                 }
+                // As the Python master: its own inputs after the connected ones, before a read.
+                if has_drive(c) && !driven[c] {
+                    point.push(Action::Drive(c));
+                    driven[c] = true;
+                }
                 // Each input takes the value its source had when it was read for this point.
                 for l in inputs_of(c) {
                     let link = &self.links[l];
@@ -1120,6 +1238,10 @@ impl System {
                 .collect();
             for &v in &all {
                 read_early[c][v] = true;
+            }
+            if has_drive(c) && !driven[c] {
+                point.push(Action::Drive(c));
+                driven[c] = true;
             }
             point.push(Action::Fetch(fetches.len()));
             fetches.push(new_fetch(c, all));
@@ -1210,6 +1332,7 @@ impl System {
             columns,
             after_init,
             slots,
+            drives,
         })
     }
 }

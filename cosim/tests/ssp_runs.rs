@@ -191,6 +191,44 @@ fn fmus_stepped_alone_replay_the_coupled_run() {
     }
 }
 
+/// A step input is set by the master at every point from its time on: the
+/// run is the plain run until then, and u jumps by K1 x1_ref at it.
+#[test]
+fn a_step_input_changes_the_run_from_its_time_on() {
+    let system = System::from_ssp(&dist_ssp()).unwrap();
+    for ordering in Ordering::ALL {
+        let plain = system.run(&settings(ordering, 0.02)).unwrap();
+        let mut stepped = settings(ordering, 0.02);
+        stepped.step_inputs = vec![cosim::StepInput {
+            variable: "controller.theta1_ref".into(),
+            before: 0.0,
+            after: 0.2,
+            at: 0.01,
+        }];
+        let run = system.run(&stepped).unwrap();
+        let u = run.recording.column("controller.u").unwrap();
+        let u_plain = plain.recording.column("controller.u").unwrap();
+        // the first point with t >= 0.01 (row 10, or one later where Jacobi reads u before its step)
+        let first = u.iter().zip(&u_plain).position(|(a, b)| a != b).unwrap();
+        assert!(
+            (10..=12).contains(&first),
+            "{ordering}: u changes at row {first}"
+        );
+        assert_eq!(
+            u[..first],
+            u_plain[..first],
+            "{ordering}: the same run until then"
+        );
+        // u = -K (x - x_ref) from the same x: it moves by K1 x1_ref (to rounding)
+        let jump = gains(&run)[0] * 0.2;
+        assert!(
+            ((u[first] - u_plain[first]) - jump).abs() <= 1e-9 * jump.abs(),
+            "{ordering}: u jumps by {} instead of K1 x1_ref = {jump}",
+            u[first] - u_plain[first]
+        );
+    }
+}
+
 #[test]
 fn the_parameter_set_and_set_values_are_applied() {
     let system = System::from_ssp(&dist_ssp()).unwrap();

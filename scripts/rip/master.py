@@ -349,9 +349,9 @@ def simulate(
     A step that an FMU refuses raises StepRefused, whose .result holds the run so far.
     engine: 'fmpy' (the reference: this module's master on fmpy) or 'native' (the Rust
       master of cosim/ through the rip_cosim extension, see rip.native): the same FMI calls
-      in the same order, hence the same Result bit for bit, many times faster (the
-      plant-controller loop only: no set_point or reference_parameters). For many runs,
-      load once with rip.native.Loop and call its run() or run_batch().
+      in the same order, hence the same Result bit for bit, many times faster (set_point
+      and reference_parameters included). For many runs, load once with rip.native.Loop
+      and call its run() or run_batch().
     """
     if engine not in ENGINES:
         raise ValueError(f"engine {engine!r}: must be one of {ENGINES}")
@@ -359,14 +359,11 @@ def simulate(
         raise ValueError("set_point and reference_parameters both set theta1_ref: give one")
     plant_values, controller_values = scenario(design, x0, plant_parameters, controller_parameters, poles, q, r, gains)
     if engine == "native":
-        if set_point is not None or reference_parameters is not None:
-            raise ValueError("set_point, reference_parameters: the native engine runs the two-FMU loop only; "
-                             "use engine='fmpy' (or cosim on the tracking SSP)")
         from . import native
 
-        return native.Loop.cached(plant_fmu, controller_fmu).run_values(
-            plant_values, controller_values, stop_time, step, ordering, start_time
-        )
+        loop = native.Loop.cached(plant_fmu, controller_fmu, None if reference_parameters is None else reference_fmu)
+        return loop.run_values(plant_values, controller_values, stop_time, step, ordering, start_time, set_point,
+                               reference_parameters)
     reference = _step_reference(float(controller_values.get("theta1_ref", 0.0)), set_point, step)
     drive_reference = reference if set_point is not None else None  # the master sets theta1_ref only for a step
 

@@ -15,8 +15,8 @@ from pathlib import Path
 import fmpy
 import numpy as np
 
-from .master import (CONNECTIONS, CONTROLLER_FMU, ORDERINGS, PLANT_FMU, STATUS_NAMES, Result, SimulationError,
-                     StepRefused, _to_structured, scenario)
+from .master import (CONNECTIONS, CONTROLLER_FMU, ORDERINGS, PLANT_FMU, REFERENCE_CONNECTIONS, STATUS_NAMES, Result,
+                     SimulationError, StepRefused, _step_reference, _to_structured, scenario)
 
 try:
     import rip_cosim
@@ -27,10 +27,12 @@ except ImportError as e:  # pragma: no cover - depends on the build
     ) from e
 
 COMPONENTS = ("plant", "controller")
+SET_POINT = "controller.theta1_ref"  # the input a set_point steps (the master sets it at every point)
 
 
 class Loop:
-    """Plant and controller FMUs loaded once for any number of native runs.
+    """Plant and controller FMUs (and an ArmReference FMU driving theta1_ref, given
+    reference_fmu) loaded once for any number of native runs.
 
     Each FMU is extracted to a temporary directory when the Loop is made (removed when it is
     garbage-collected); every run instantiates the FMUs afresh from there, so runs are
@@ -41,23 +43,27 @@ class Loop:
 
     _cache = {}
 
-    def __init__(self, plant_fmu=PLANT_FMU, controller_fmu=CONTROLLER_FMU):
-        paths = {"plant": Path(plant_fmu).resolve(), "controller": Path(controller_fmu).resolve()}
+    def __init__(self, plant_fmu=PLANT_FMU, controller_fmu=CONTROLLER_FMU, reference_fmu=None):
+        # in the fmpy master's order: the reference (a source) first
+        paths = {} if reference_fmu is None else {"reference": Path(reference_fmu).resolve()}
+        paths.update(plant=Path(plant_fmu).resolve(), controller=Path(controller_fmu).resolve())
+        self.components = tuple(paths)
+        self.has_reference = reference_fmu is not None
         for path in paths.values():
             if not path.is_file():
                 raise FileNotFoundError(f"{path} is missing: run ./scripts/build first")
         try:
             self.system = rip_cosim.System.from_fmus(
                 [(name, str(path)) for name, path in paths.items()],
-                [tuple(c) for c in CONNECTIONS],
+                [tuple(c) for c in (REFERENCE_CONNECTIONS if self.has_reference else CONNECTIONS)],
                 name="RotaryInvertedPendulumLoop",
             )
         except rip_cosim.CosimError as e:
             raise SimulationError(str(e)) from e
-        self.outputs = {c: self.system.variables(c, "output") for c in COMPONENTS}
-        # Read after initialization, as the fmpy master: every calculated parameter, then every
-        # parameter.
-        self.calculated_names = [f"{c}.{n}" for c in COMPONENTS
+        self.outputs = {c: self.system.variables(c, "output") for c in self.components}
+        # Read after initialization, as the fmpy master: every calculated parameter (of every
+        # component), then every parameter (of the plant and the controller).
+        self.calculated_names = [f"{c}.{n}" for c in self.components
                                  for n in self.system.variables(c, "calculatedParameter")]
         self.parameter_names = [f"{c}.{n}" for c in COMPONENTS for n in self.system.variables(c, "parameter")]
         self.after_init = self.calculated_names + self.parameter_names
@@ -66,39 +72,52 @@ class Loop:
         self.design_names = {int(i.value): i.name for i in design.declaredType.items}
 
     @classmethod
-    def cached(cls, plant_fmu=PLANT_FMU, controller_fmu=CONTROLLER_FMU):
-        """One Loop per pair of FMU files in this process (again only if a file changed)."""
+    def cached(cls, plant_fmu=PLANT_FMU, controller_fmu=CONTROLLER_FMU, reference_fmu=None):
+        """One Loop per set of FMU files in this process (again only if a file changed)."""
         key = []
-        for path in (Path(plant_fmu).resolve(), Path(controller_fmu).resolve()):
+        files = (plant_fmu, controller_fmu) + (() if reference_fmu is None else (reference_fmu,))
+        for path in (Path(f).resolve() for f in files):
             stat = path.stat() if path.is_file() else None
             key.append((str(path), stat and stat.st_mtime_ns, stat and stat.st_size))
         key = tuple(key)
         if key not in cls._cache:
-            cls._cache[key] = cls(plant_fmu, controller_fmu)
+            cls._cache[key] = cls(plant_fmu, controller_fmu, reference_fmu)
         return cls._cache[key]
 
     def run(self, design=None, stop_time=10.0, step=1e-3, x0=None, plant_parameters=None,
             controller_parameters=None, poles=None, q=None, r=None, gains=None, ordering="gauss-seidel",
-            start_time=0.0):
+            start_time=0.0, set_point=None, reference_parameters=None):
         """One run with rip.simulate's arguments; returns its Result."""
         plant_values, controller_values = scenario(design, x0, plant_parameters, controller_parameters, poles, q, r,
                                                    gains)
-        return self.run_values(plant_values, controller_values, stop_time, step, ordering, start_time)
+        return self.run_values(plant_values, controller_values, stop_time, step, ordering, start_time, set_point,
+                               reference_parameters)
 
     def run_values(self, plant_values, controller_values, stop_time=10.0, step=1e-3, ordering="gauss-seidel",
-                   start_time=0.0):
-        """One run from {name: value} of each FMU, set in dict order before initialization."""
+                   start_time=0.0, set_point=None, reference_parameters=None):
+        """One run from {name: value} of each FMU, set in dict order before initialization.
+        set_point (value, at) and reference_parameters as rip.simulate takes them (the latter
+        needs a Loop with the reference FMU)."""
         _check_grid(ordering, stop_time, step, start_time)
+        if set_point is not None and reference_parameters is not None:
+            raise ValueError("set_point and reference_parameters both set theta1_ref: give one")
+        if (reference_parameters is not None) != self.has_reference:
+            raise ValueError("reference_parameters need a Loop with reference_fmu (rip.simulate makes one), "
+                             "and a Loop with reference_fmu needs reference_parameters")
+        initial = float(controller_values.get("theta1_ref", 0.0))
+        steps = None if set_point is None else [(SET_POINT, initial, float(set_point[0]), float(set_point[1]))]
+        reference_values = dict(reference_parameters or {})
+        run = dict(plant_values=plant_values, controller_values=controller_values, stop_time=stop_time, step=step,
+                   ordering=ordering, start_time=start_time, set_point=set_point, reference_values=reference_values)
         try:
             raw = self.system.run(stop_time, step, ordering, start_time,
-                                  parameters=_parameters(plant_values, controller_values),
-                                  after_init=self.after_init)
+                                  parameters=_parameters(plant_values, controller_values, reference_values),
+                                  after_init=self.after_init, step_inputs=steps)
         except rip_cosim.StepError as e:
-            result = self._result(e.partial, plant_values, controller_values, stop_time, step, ordering, start_time)
-            raise _refused(e.partial, e, result) from e
+            raise _refused(e.partial, e, self._result(e.partial, **run)) from e
         except rip_cosim.CosimError as e:
             raise SimulationError(str(e)) from e
-        return self._result(raw, plant_values, controller_values, stop_time, step, ordering, start_time)
+        return self._result(raw, **run)
 
     def run_batch(self, scenarios, stop_time=10.0, step=1e-3, ordering="gauss-seidel", start_time=0.0,
                   errors="raise", record=None):
@@ -110,6 +129,8 @@ class Loop:
         as 'plant.NAME' / 'controller.NAME' (None: every output); the master then reads only
         those and what the connections need (rip.metrics.NEEDS is what the metrics use), and
         each Result's plant and controller arrays hold only them, with the same values."""
+        if self.has_reference:
+            raise ValueError("run_batch runs the plant-controller loop: use a Loop without reference_fmu")
         if errors not in ("raise", "keep"):
             raise ValueError(f"errors {errors!r}: must be 'raise' or 'keep'")
         _check_grid(ordering, stop_time, step, start_time)
@@ -135,11 +156,12 @@ class Loop:
             results.append(error)
         return results
 
-    def _result(self, raw, plant_values, controller_values, stop_time, step, ordering, start_time):
+    def _result(self, raw, plant_values, controller_values, stop_time, step, ordering, start_time, set_point=None,
+                reference_values=None):
         columns = raw["columns"]
         table = np.frombuffer(raw["values"], dtype=np.float64).reshape(raw["rows"], len(columns))
         parts = {}
-        for c in COMPONENTS:
+        for c in self.components:
             names = [n for n in self.outputs[c] if f"{c}.{n}" in columns]  # all, unless record chose
             rows = table[:, [columns.index(f"{c}.{n}") for n in names]]
             parts[c] = _to_structured(names, rows)
@@ -148,6 +170,23 @@ class Loop:
         parameters = {n: after_init[n] for n in self.parameter_names}
         calculated = {n: after_init[n] for n in self.calculated_names}
         time = np.frombuffer(raw["time"], dtype=np.float64).copy()
+        if self.has_reference:
+            set_points = parts["reference"]["theta1_ref"].copy()
+        else:  # as the fmpy master computes it
+            reference = _step_reference(float(controller_values.get("theta1_ref", 0.0)), set_point, step)
+            set_points = np.array([reference(t) for t in time])
+        settings = {
+            "design": self.design_names[design],
+            "ordering": ordering,
+            "step": step,
+            "start_time": start_time,
+            "stop_time": stop_time,
+            "set_point": None if set_point is None else (float(set_point[0]), float(set_point[1])),
+            "plant_parameters": plant_values,
+            "controller_parameters": controller_values,
+        }
+        if self.has_reference:
+            settings["reference_parameters"] = dict(reference_values)
         k = np.array([calculated[f"controller.K{i}"] for i in range(1, 5)])
         cl = np.array([complex(calculated[f"controller.cl_re_{i}"], calculated[f"controller.cl_im_{i}"])
                        for i in range(1, 5)])
@@ -158,20 +197,11 @@ class Loop:
             gains=k,
             closed_loop_poles=cl,
             calculated=calculated,
-            settings={
-                "design": self.design_names[design],
-                "ordering": ordering,
-                "step": step,
-                "start_time": start_time,
-                "stop_time": stop_time,
-                "set_point": None,
-                "plant_parameters": plant_values,
-                "controller_parameters": controller_values,
-            },
+            settings=settings,
             # grouped per instance as the fmpy master keeps them (raw["log"] is chronological)
-            log=[line for c in COMPONENTS for line in raw["log"] if line.startswith(f"[{c} ")],
+            log=[line for c in self.components for line in raw["log"] if line.startswith(f"[{c} ")],
             parameters=parameters,
-            set_point=np.full(len(time), float(controller_values.get("theta1_ref", 0.0))),
+            set_point=set_points,
             outputs=parts,
         )
 
@@ -200,8 +230,7 @@ def _refused(raw, exception, result):
     return error
 
 
-def _parameters(plant_values, controller_values):
+def _parameters(plant_values, controller_values, reference_values=None):
     """[(component, name, value)] in the order the fmpy master sets them."""
-    return [("plant", n, v) for n, v in plant_values.items()] + [
-        ("controller", n, v) for n, v in controller_values.items()
-    ]
+    return [("reference", n, v) for n, v in (reference_values or {}).items()] + [
+        ("plant", n, v) for n, v in plant_values.items()] + [("controller", n, v) for n, v in controller_values.items()]

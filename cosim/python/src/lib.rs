@@ -16,7 +16,7 @@
 
 use std::path::PathBuf;
 
-use cosim::{Connection, Ordering, Parameter, RunSettings, Value};
+use cosim::{Connection, Ordering, Parameter, RunSettings, StepInput, Value};
 use pyo3::create_exception;
 use pyo3::exceptions::PyRuntimeError;
 use pyo3::prelude::*;
@@ -129,6 +129,21 @@ struct Settings {
     start_time: f64,
     record: Option<Vec<String>>,
     after_init: Option<Vec<String>>,
+    step_inputs: Vec<StepInput>,
+}
+
+/// [(component.variable, before, after, at)] from Python.
+fn step_inputs_of(steps: Option<Vec<(String, f64, f64, f64)>>) -> Vec<StepInput> {
+    steps
+        .unwrap_or_default()
+        .into_iter()
+        .map(|(variable, before, after, at)| StepInput {
+            variable,
+            before,
+            after,
+            at,
+        })
+        .collect()
 }
 
 impl Settings {
@@ -137,6 +152,7 @@ impl Settings {
         s.parameters = parameters;
         s.record = self.record.clone();
         s.after_init = self.after_init.clone();
+        s.step_inputs = self.step_inputs.clone();
         s
     }
 }
@@ -223,9 +239,12 @@ impl System {
 
     /// One run; parameters [(component, variable, value)] apply after the
     /// SSP's. record: names to record (None: every output); after_init: names
-    /// read after initialization (None: every calculated parameter).
-    /// Raises StepError (with .partial) when an FMU call stops the run.
-    #[pyo3(signature = (stop_time, step, ordering = "gauss-seidel", start_time = 0.0, parameters = None, record = None, after_init = None))]
+    /// read after initialization (None: every calculated parameter);
+    /// step_inputs: [(component.variable, before, after, at)], Real inputs the
+    /// master sets at every point (a set-point step: `after` from the first
+    /// point t >= at). Raises StepError (with .partial) when an FMU call stops
+    /// the run.
+    #[pyo3(signature = (stop_time, step, ordering = "gauss-seidel", start_time = 0.0, parameters = None, record = None, after_init = None, step_inputs = None))]
     #[allow(clippy::too_many_arguments)]
     fn run<'py>(
         &self,
@@ -237,6 +256,7 @@ impl System {
         parameters: Option<&Bound<'py, PyAny>>,
         record: Option<Vec<String>>,
         after_init: Option<Vec<String>>,
+        step_inputs: Option<Vec<(String, f64, f64, f64)>>,
     ) -> PyResult<Bound<'py, PyDict>> {
         let settings = Settings {
             stop_time,
@@ -245,6 +265,7 @@ impl System {
             start_time,
             record,
             after_init,
+            step_inputs: step_inputs_of(step_inputs),
         }
         .with(parameters_of(parameters)?);
         match py.detach(|| self.inner.run(&settings)) {
@@ -303,6 +324,7 @@ impl System {
             start_time,
             record,
             after_init: Some(Vec::new()),
+            step_inputs: Vec::new(),
         }
         .with(parameters_of(parameters)?);
         let (_, alone) = py
@@ -317,8 +339,9 @@ impl System {
     /// Many runs in one call, one per parameter set, without the GIL: a list
     /// of run dicts in the same order. A run that an FMU call stopped has its
     /// message in `error` and the data until then; a parameter set that cannot
-    /// be applied raises CosimError before anything runs.
-    #[pyo3(signature = (parameter_sets, stop_time, step, ordering = "gauss-seidel", start_time = 0.0, record = None, after_init = None))]
+    /// be applied raises CosimError before anything runs. step_inputs as in
+    /// `run`, the same for every run.
+    #[pyo3(signature = (parameter_sets, stop_time, step, ordering = "gauss-seidel", start_time = 0.0, record = None, after_init = None, step_inputs = None))]
     #[allow(clippy::too_many_arguments)]
     fn run_batch<'py>(
         &self,
@@ -330,6 +353,7 @@ impl System {
         start_time: f64,
         record: Option<Vec<String>>,
         after_init: Option<Vec<String>>,
+        step_inputs: Option<Vec<(String, f64, f64, f64)>>,
     ) -> PyResult<Bound<'py, PyList>> {
         let settings = Settings {
             stop_time,
@@ -338,6 +362,7 @@ impl System {
             start_time,
             record,
             after_init,
+            step_inputs: step_inputs_of(step_inputs),
         };
         let mut all = Vec::new();
         for set in parameter_sets.try_iter()? {
