@@ -117,8 +117,8 @@ fn main() {
     }
     println!(
         "plant, control: each FMU stepped alone through the 10 000 steps, its inputs replayed \
-         (fmi2Set + fmi2DoStep); +reads: what reading, in those runs alone, what the loop reads of \
-         them adds (the FMUs compute their outputs when read); init: instantiation and \
+         (fmi2Set + fmi2DoStep); +reads: what it adds to those runs alone to read, after each step, \
+         what the loop reads of each FMU (these FMUs compute their outputs when they are read); init: instantiation and \
          initialization of both; loop = run - init; master+% = loop / (plant + control) - 1; \
          own+% = loop / (plant + control + reads) - 1, the master's own work"
     );

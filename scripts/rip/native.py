@@ -16,7 +16,7 @@ import fmpy
 import numpy as np
 
 from .master import (CONNECTIONS, CONTROLLER_FMU, ORDERINGS, PLANT_FMU, REFERENCE_CONNECTIONS, STATUS_NAMES, Result,
-                     SimulationError, StepRefused, _step_reference, _to_structured, scenario)
+                     SimulationError, StepRefused, _to_structured, scenario)
 
 try:
     import rip_cosim
@@ -172,9 +172,12 @@ class Loop:
         time = np.frombuffer(raw["time"], dtype=np.float64).copy()
         if self.has_reference:
             set_points = parts["reference"]["theta1_ref"].copy()
-        else:  # as the fmpy master computes it
-            reference = _step_reference(float(controller_values.get("theta1_ref", 0.0)), set_point, step)
-            set_points = np.array([reference(t) for t in time])
+        else:  # rip.master._step_reference at every point, as one array operation
+            initial = float(controller_values.get("theta1_ref", 0.0))
+            set_points = np.full(len(time), initial)
+            if set_point is not None:
+                value, at = float(set_point[0]), float(set_point[1])
+                set_points[time >= at - 1e-9 * step] = value
         settings = {
             "design": self.design_names[design],
             "ordering": ordering,

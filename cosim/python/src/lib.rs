@@ -86,9 +86,14 @@ fn value_to_py<'py>(py: Python<'py>, v: &Value) -> PyResult<Bound<'py, PyAny>> {
     })
 }
 
-fn f64_bytes<'py>(py: Python<'py>, values: &[f64]) -> Bound<'py, PyBytes> {
-    let bytes: Vec<u8> = values.iter().flat_map(|v| v.to_ne_bytes()).collect();
-    PyBytes::new(py, &bytes)
+/// The values' bytes written straight into a new bytes object (no copy between).
+fn f64_bytes<'py>(py: Python<'py>, values: &[f64]) -> PyResult<Bound<'py, PyBytes>> {
+    PyBytes::new_with(py, std::mem::size_of_val(values), |out| {
+        for (chunk, v) in out.chunks_exact_mut(8).zip(values) {
+            chunk.copy_from_slice(&v.to_ne_bytes());
+        }
+        Ok(())
+    })
 }
 
 fn run_to_py<'py>(
@@ -99,8 +104,8 @@ fn run_to_py<'py>(
     let d = PyDict::new(py);
     d.set_item("columns", &run.recording.columns)?;
     d.set_item("rows", run.recording.rows())?;
-    d.set_item("time", f64_bytes(py, &run.recording.time))?;
-    d.set_item("values", f64_bytes(py, &run.recording.values))?;
+    d.set_item("time", f64_bytes(py, &run.recording.time)?)?;
+    d.set_item("values", f64_bytes(py, &run.recording.values)?)?;
     let after_init = PyList::empty(py);
     for (name, value) in &run.after_init {
         after_init.append((name, value_to_py(py, value)?))?;
