@@ -258,6 +258,10 @@ impl Model for ArmReference {
         }
     }
 
+    fn run_started(&self) -> Option<bool> {
+        Some(self.profile.is_some())
+    }
+
     fn restore(&mut self, saved: SavedArmReference, values: &Values) -> Result<(), String> {
         if !saved.time.is_finite() {
             return Err("invalid time".into());

@@ -299,7 +299,7 @@ pub fn g(x: f64) -> String {
     sf::format_g(x)
 }
 
-fn g_list(values: &[f64]) -> String {
+pub fn g_list(values: &[f64]) -> String {
     let items: Vec<String> = values.iter().map(|v| g(*v)).collect();
     format!("[{}]", items.join(", "))
 }

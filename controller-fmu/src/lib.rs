@@ -9,7 +9,7 @@ pub mod design;
 pub mod estimator;
 pub mod swing_up;
 
-use design::{Design, DesignInput, Method, g};
+use design::{Design, DesignInput, Method, g, g_list};
 use estimator::{
     ANGLE_VARIANCE, EstimatorState, INTEGRAL_GAIN, Kind, OutputFeedback, VOLTAGE_VARIANCE,
 };
@@ -881,6 +881,10 @@ impl Model for Controller {
         }
     }
 
+    fn run_started(&self) -> Option<bool> {
+        Some(self.initialized)
+    }
+
     fn restore(&mut self, saved: SavedController, values: &Values) -> Result<(), String> {
         let mode = Mode::from_value(saved.mode).ok_or("invalid mode")?;
         if !(saved.estimator.iter().all(|x| x.is_finite())
@@ -922,11 +926,47 @@ impl Model for Controller {
             integral: saved.integral,
             held_estimate: saved.held_estimate,
         };
+        let numbers = [
+            ("K", &saved.k[..]),
+            ("Q", &saved.q[..]),
+            ("r", &[saved.r][..]),
+            ("the start time", &[saved.start_time][..]),
+            ("the held u", &[saved.held_u][..]),
+            ("effort", &[saved.effort][..]),
+            ("cost", &[saved.cost][..]),
+            ("switch_time", &[saved.switch_time][..]),
+        ];
+        for (name, x) in numbers {
+            if let Some(x) = x.iter().find(|x| !x.is_finite()) {
+                return Err(format!("{name} = {} is not a finite number", g(*x)));
+            }
+        }
         if self.initialized {
-            // The gains are a function of the (fixed) parameters: designed again.
+            // The gains are a function of the (fixed) parameters: designed again,
+            // and the stored ones must be those (as the exit of initialization set them).
             let input = design_input(values)?;
             let d = design::design(&input)?;
             self.output_feedback = estimator::design_from(values, &input, &d)?;
+            let designed = [
+                ("K", &d.k[..], &saved.k[..]),
+                ("Q", &input.q[..], &saved.q[..]),
+                ("r", &[input.r][..], &[saved.r][..]),
+                ("sample_period", &[input.sample_period][..], &[ts][..]),
+                ("u_max", &[values.real(Var::u_max)][..], &[saved.u_max][..]),
+            ];
+            for (name, expected, stored) in designed {
+                if expected
+                    .iter()
+                    .map(|x| x.to_bits())
+                    .ne(stored.iter().map(|x| x.to_bits()))
+                {
+                    return Err(format!(
+                        "{name} = {} in the state, but the parameters give {}",
+                        g_list(stored),
+                        g_list(expected)
+                    ));
+                }
+            }
         }
         Ok(())
     }
@@ -969,5 +1009,71 @@ mod tests {
         let mut bad = c.save();
         bad.sample_period = 0.0;
         assert!(other.restore(bad, &v).is_err());
+    }
+
+    /// A controller after its first step, in the glue's instance.
+    fn running() -> fmu_core::Instance<Controller> {
+        use fmu_core::{Interface, NoSink, Status};
+        let logger = Logger::new(Box::new(NoSink), false);
+        let mut inst = fmu_core::Instance::new(logger, Interface::CoSimulation);
+        assert_eq!(
+            inst.setup_experiment("setup", Experiment::default()),
+            Status::Ok
+        );
+        inst.enter_initialization();
+        assert_eq!(inst.exit_initialization("exit"), Status::Ok);
+        assert_eq!(inst.do_step("step", 0.0, 1e-3), Status::Ok);
+        inst
+    }
+
+    /// Issue 10 item 7: forged FMU states (checksum recomputed) that a run cannot
+    /// produce are refused, naming what is wrong, and change nothing.
+    #[test]
+    fn forged_fmu_states_are_refused() {
+        use fmu_core::fmu_states::forgery_refusal;
+        use fmu_core::{MachineState, Value};
+        let mut inst = running();
+        type Forge = Box<dyn FnOnce(&mut fmu_core::snapshot::Body<SavedController>)>;
+        let cases: [(&str, Forge); 9] = [
+            (
+                "value of design in the buffer: 99 is not an item",
+                Box::new(|b| b.values.set(Var::design.index(), Value::Int32(99))),
+            ),
+            ("u_max", Box::new(|b| b.values.set_real(Var::u_max, -1.0))),
+            (
+                "of r in the buffer",
+                Box::new(|b| b.values.set_real(Var::r, f64::NAN)),
+            ),
+            (
+                "K = nan is not a finite number",
+                Box::new(|b| b.model.k[1] = f64::NAN),
+            ),
+            ("K = [", Box::new(|b| b.model.k[0] *= 2.0)),
+            (
+                "u_max = [-1] in the state",
+                Box::new(|b| b.model.u_max = -1.0),
+            ),
+            (
+                "startTime NaN",
+                Box::new(|b| b.experiment.start_time = f64::NAN),
+            ),
+            ("the time NaN", Box::new(|b| b.time = f64::NAN)),
+            (
+                "state machine is in Instantiated",
+                Box::new(|b| {
+                    b.machine = MachineState::Instantiated;
+                    (b.time, b.last_successful_time) = (0.0, 0.0);
+                }),
+            ),
+        ];
+        let mut unexplained = Vec::new();
+        for (reason, forge) in cases {
+            let why = forgery_refusal(&mut inst, forge);
+            if !why.contains(reason) {
+                unexplained.push(format!("expected \"{reason}\" in: {why}"));
+            }
+        }
+        assert!(unexplained.is_empty(), "{unexplained:#?}");
+        assert!(inst.fmu_states.is_empty());
     }
 }

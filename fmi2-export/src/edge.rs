@@ -4,9 +4,7 @@
 
 use std::ffi::{CString, c_int};
 
-use fmu_core::{
-    Category, Instance, Interface, LogSink, Logger, Model, State, Status, boundary, snapshot,
-};
+use fmu_core::{Category, Instance, Interface, LogSink, Logger, Model, Status, boundary};
 
 use crate::ffi::*;
 
@@ -30,7 +28,9 @@ pub fn c_boolean(b: bool) -> fmi2Boolean {
     if b { FMI2_TRUE } else { FMI2_FALSE }
 }
 
-pub use fmu_core::boundary::{Text, c_str, category_names, need, null_argument, slice, slice_mut};
+pub use fmu_core::boundary::{
+    Text, c_str, category_names, handle, need, null_argument, slice, slice_mut, state_pointer,
+};
 
 /// The instance behind `c`.
 ///
@@ -40,15 +40,6 @@ pub use fmu_core::boundary::{Text, c_str, category_names, need, null_argument, s
 pub unsafe fn instance<'a, M: Model>(c: fmi2Component) -> Option<&'a mut Instance<M>> {
     // SAFETY: per the contract.
     unsafe { c.cast::<Instance<M>>().as_mut() }
-}
-
-/// The FMU state behind `state`.
-///
-/// # Safety
-/// `state` is NULL or an FMU state made by this front end for `M`, not yet freed.
-pub unsafe fn fmu_state<'a, M: Model>(state: fmi2FMUstate) -> Option<&'a mut State<M>> {
-    // SAFETY: per the contract.
-    unsafe { state.cast::<State<M>>().as_mut() }
 }
 
 /// [`fmu_core::boundary::guarded`], with the FMI 2.0 status.
@@ -170,87 +161,6 @@ pub fn instantiate<M: Model>(
         _ => {}
     }
     Some(Box::new(Instance::<M>::new(logger, interface)))
-}
-
-/// fmi2GetFMUstate: a snapshot into `existing`, or into a new FMU state stored in `slot`.
-pub fn get_fmu_state<M: Model>(
-    inst: &Instance<M>,
-    slot: &mut fmi2FMUstate,
-    existing: Option<&mut State<M>>,
-) -> Status {
-    match existing {
-        Some(state) => state.clone_from(&inst.state),
-        None => *slot = Box::into_raw(Box::new(inst.state.clone())).cast(),
-    }
-    Status::Ok
-}
-
-/// fmi2SetFMUstate.
-pub fn set_fmu_state<M: Model>(
-    inst: &mut Instance<M>,
-    function: &str,
-    snapshot: &State<M>,
-) -> Status {
-    if snapshot.interface != inst.interface {
-        return inst.fail(
-            Status::Error,
-            &format!(
-                "{function}: the FMU state was taken from a {:?} instance, this one is {:?}",
-                snapshot.interface, inst.interface
-            ),
-        );
-    }
-    inst.state.clone_from(snapshot);
-    Status::Ok
-}
-
-/// The serialized bytes of an FMU state, or an error.
-pub fn serialized<M: Model>(
-    inst: &Instance<M>,
-    function: &str,
-    state: &State<M>,
-) -> Result<Vec<u8>, Status> {
-    snapshot::serialize(state, &M::INFO.guid())
-        .map_err(|why| inst.fail(Status::Error, &format!("{function}: {why}")))
-}
-
-/// fmi2SerializeFMUstate into `out`.
-pub fn serialize_into<M: Model>(
-    inst: &Instance<M>,
-    function: &str,
-    state: &State<M>,
-    out: &mut [u8],
-) -> Result<Status, Status> {
-    let bytes = serialized(inst, function, state)?;
-    if out.len() < bytes.len() {
-        return Err(inst.fail(
-            Status::Error,
-            &format!(
-                "{function}: buffer of {} bytes is too small, {} needed",
-                out.len(),
-                bytes.len()
-            ),
-        ));
-    }
-    out[..bytes.len()].copy_from_slice(&bytes);
-    Ok(Status::Ok)
-}
-
-/// fmi2DeSerializeFMUstate: the restored state into `existing` or a new FMU state in `slot`.
-pub fn deserialize_into<M: Model>(
-    inst: &Instance<M>,
-    function: &str,
-    bytes: &[u8],
-    slot: &mut fmi2FMUstate,
-    existing: Option<&mut State<M>>,
-) -> Result<Status, Status> {
-    let state = snapshot::deserialize::<M>(bytes, &M::INFO.guid())
-        .map_err(|why| inst.fail(Status::Error, &format!("{function}: {why}")))?;
-    match existing {
-        Some(existing) => *existing = state,
-        None => *slot = Box::into_raw(Box::new(state)).cast(),
-    }
-    Ok(Status::Ok)
 }
 
 /// Functions of Co-Simulation capabilities this FMU declares absent (see

@@ -311,38 +311,33 @@ fn fmi2SetString(
 
 fn fmi2GetFMUstate(c: fmi2Component, state: *mut fmi2FMUstate) -> fmi2Status {
     const F: &str = "fmi2GetFMUstate";
-    // SAFETY: `c` is NULL or a live instance of M; `state` is NULL or points to
-    // NULL or to an FMU state of this model.
+    // SAFETY: `c` is NULL or a live instance of M; `state` is NULL or writable.
     let (inst, slot) = unsafe { (instance::<M>(c), state.as_mut()) };
     guarded(inst, F, allowed::FMU_STATE, |inst| {
         let slot = need(inst, F, "FMUstate", slot)?;
-        // SAFETY: `*slot` is NULL or an FMU state of this model (see above).
-        let existing = unsafe { fmu_state::<M>(*slot) };
-        Ok(get_fmu_state(inst, slot, existing))
+        *slot = state_pointer(inst.get_fmu_state(F, handle(*slot))?);
+        Ok(Status::Ok)
     })
 }
 
 fn fmi2SetFMUstate(c: fmi2Component, state: fmi2FMUstate) -> fmi2Status {
     const F: &str = "fmi2SetFMUstate";
-    // SAFETY: `c` is NULL or a live instance of M; `state` is NULL or an FMU state of it.
-    let (inst, snapshot) = unsafe { (instance::<M>(c), fmu_state::<M>(state)) };
+    // SAFETY: `c` is NULL or a live instance of M.
+    let inst = unsafe { instance::<M>(c) };
     guarded(inst, F, allowed::FMU_STATE, |inst| {
-        let snapshot = need(inst, F, "FMUstate", snapshot)?;
-        Ok(set_fmu_state(inst, F, snapshot))
+        let state = need(inst, F, "FMUstate", handle(state))?;
+        inst.set_fmu_state(F, state)
     })
 }
 
 fn fmi2FreeFMUstate(c: fmi2Component, state: *mut fmi2FMUstate) -> fmi2Status {
     const F: &str = "fmi2FreeFMUstate";
-    // SAFETY: `c` is NULL or a live instance of M; `state` is NULL or points to
-    // NULL or to an FMU state of this model.
+    // SAFETY: `c` is NULL or a live instance of M; `state` is NULL or writable.
     let (inst, slot) = unsafe { (instance::<M>(c), state.as_mut()) };
     guarded(inst, F, allowed::FMU_STATE, |inst| {
         let slot = need(inst, F, "FMUstate", slot)?;
-        if !slot.is_null() {
-            // SAFETY: a non-NULL `*slot` came from Box::into_raw in this front
-            // end; the host gives it back once (it is set to NULL here).
-            drop(unsafe { Box::from_raw(slot.cast::<fmu_core::State<M>>()) });
+        if let Some(state) = handle(*slot) {
+            inst.free_fmu_state(F, state)?;
             *slot = std::ptr::null_mut();
         }
         Ok(Status::Ok)
@@ -355,13 +350,12 @@ fn fmi2SerializedFMUstateSize(
     size: *mut usize,
 ) -> fmi2Status {
     const F: &str = "fmi2SerializedFMUstateSize";
-    // SAFETY: `c` is NULL or a live instance of M; `state` is NULL or an FMU state
-    // of it; `size` is NULL or writable.
-    let (inst, snapshot, size) = unsafe { (instance::<M>(c), fmu_state::<M>(state), size.as_mut()) };
+    // SAFETY: `c` is NULL or a live instance of M; `size` is NULL or writable.
+    let (inst, size) = unsafe { (instance::<M>(c), size.as_mut()) };
     guarded(inst, F, allowed::FMU_STATE, |inst| {
-        let snapshot = need(inst, F, "FMUstate", snapshot)?;
+        let state = need(inst, F, "FMUstate", handle(state))?;
         let size = need(inst, F, "size", size)?;
-        *size = serialized(inst, F, snapshot)?.len();
+        *size = inst.serialize_fmu_state(F, state)?.len();
         Ok(Status::Ok)
     })
 }
@@ -373,15 +367,12 @@ fn fmi2SerializeFMUstate(
     size: usize,
 ) -> fmi2Status {
     const F: &str = "fmi2SerializeFMUstate";
-    // SAFETY: `c` is NULL or a live instance of M; `state` is NULL or an FMU state
-    // of it; `buffer` holds `size` bytes.
-    let (inst, snapshot, out) = unsafe {
-        (instance::<M>(c), fmu_state::<M>(state), slice_mut(buffer.cast::<u8>(), size))
-    };
+    // SAFETY: `c` is NULL or a live instance of M; `buffer` holds `size` bytes.
+    let (inst, out) = unsafe { (instance::<M>(c), slice_mut(buffer.cast::<u8>(), size)) };
     guarded(inst, F, allowed::FMU_STATE, |inst| {
-        let snapshot = need(inst, F, "FMUstate", snapshot)?;
+        let state = need(inst, F, "FMUstate", handle(state))?;
         let out = need(inst, F, "serializedState", out)?;
-        serialize_into(inst, F, snapshot, out)
+        inst.serialize_fmu_state_into(F, state, out)
     })
 }
 
@@ -393,15 +384,13 @@ fn fmi2DeSerializeFMUstate(
 ) -> fmi2Status {
     const F: &str = "fmi2DeSerializeFMUstate";
     // SAFETY: `c` is NULL or a live instance of M; `buffer` holds `size` bytes;
-    // `state` is NULL or points to NULL or to an FMU state of this model.
-    let (inst, bytes, slot) =
-        unsafe { (instance::<M>(c), slice(buffer.cast::<u8>(), size), state.as_mut()) };
+    // `state` is NULL or writable.
+    let (inst, bytes, slot) = unsafe { (instance::<M>(c), slice(buffer.cast::<u8>(), size), state.as_mut()) };
     guarded(inst, F, allowed::FMU_STATE, |inst| {
         let slot = need(inst, F, "FMUstate", slot)?;
         let bytes = need(inst, F, "serializedState", bytes)?;
-        // SAFETY: `*slot` is NULL or an FMU state of this model (see above).
-        let existing = unsafe { fmu_state::<M>(*slot) };
-        deserialize_into(inst, F, bytes, slot, existing)
+        *slot = state_pointer(inst.deserialize_fmu_state(F, bytes, handle(*slot))?);
+        Ok(Status::Ok)
     })
 }
 

@@ -4,9 +4,7 @@
 
 use std::ffi::CString;
 
-use fmu_core::{
-    Category, Instance, Interface, LogSink, Logger, Model, State, Status, Value, boundary, snapshot,
-};
+use fmu_core::{Category, Instance, Interface, LogSink, Logger, Model, Status, Value, boundary};
 use model_description::{Kind, ValueType};
 
 use crate::ffi::*;
@@ -23,7 +21,8 @@ pub fn c_status(status: Status) -> fmi3Status {
 }
 
 pub use fmu_core::boundary::{
-    Text, c_str, category_names, need, null_argument, slice, slice_mut, unsupported,
+    Text, c_str, category_names, handle, need, null_argument, slice, slice_mut, state_pointer,
+    unsupported,
 };
 
 /// An array of `fmi3Boolean` from the host, read as bytes (non-zero = true).
@@ -43,15 +42,6 @@ pub unsafe fn boolean_values<'a>(ptr: *const fmi3Boolean, n: usize) -> Option<&'
 pub unsafe fn instance<'a, M: Model>(c: fmi3Instance) -> Option<&'a mut Instance<M>> {
     // SAFETY: per the contract.
     unsafe { c.cast::<Instance<M>>().as_mut() }
-}
-
-/// The FMU state behind `state`.
-///
-/// # Safety
-/// `state` is NULL or an FMU state made by this front end for `M`, not yet freed.
-pub unsafe fn fmu_state<'a, M: Model>(state: fmi3FMUState) -> Option<&'a mut State<M>> {
-    // SAFETY: per the contract.
-    unsafe { state.cast::<State<M>>().as_mut() }
 }
 
 /// An error unless an array length argument equals the one it must match.
@@ -339,86 +329,5 @@ pub fn no_variables_of<M: Model>(
 ) -> Result<Status, Status> {
     let vrs = need(inst, function, "valueReferences", vrs)?;
     check_type(inst, function, type_name, vrs, |_| false)?;
-    Ok(Status::Ok)
-}
-
-/// fmi3GetFMUState: a snapshot into `existing`, or into a new FMU state stored in `slot`.
-pub fn get_fmu_state<M: Model>(
-    inst: &Instance<M>,
-    slot: &mut fmi3FMUState,
-    existing: Option<&mut State<M>>,
-) -> Status {
-    match existing {
-        Some(state) => state.clone_from(&inst.state),
-        None => *slot = Box::into_raw(Box::new(inst.state.clone())).cast(),
-    }
-    Status::Ok
-}
-
-/// fmi3SetFMUState.
-pub fn set_fmu_state<M: Model>(
-    inst: &mut Instance<M>,
-    function: &str,
-    snapshot: &State<M>,
-) -> Status {
-    if snapshot.interface != inst.interface {
-        return inst.fail(
-            Status::Error,
-            &format!(
-                "{function}: the FMU state was taken from a {:?} instance, this one is {:?}",
-                snapshot.interface, inst.interface
-            ),
-        );
-    }
-    inst.state.clone_from(snapshot);
-    Status::Ok
-}
-
-/// The serialized bytes of an FMU state, or an error.
-pub fn serialized<M: Model>(
-    inst: &Instance<M>,
-    function: &str,
-    state: &State<M>,
-) -> Result<Vec<u8>, Status> {
-    snapshot::serialize(state, &M::INFO.guid())
-        .map_err(|why| inst.fail(Status::Error, &format!("{function}: {why}")))
-}
-
-/// fmi3SerializeFMUState into `out`.
-pub fn serialize_into<M: Model>(
-    inst: &Instance<M>,
-    function: &str,
-    state: &State<M>,
-    out: &mut [u8],
-) -> Result<Status, Status> {
-    let bytes = serialized(inst, function, state)?;
-    if out.len() < bytes.len() {
-        return Err(inst.fail(
-            Status::Error,
-            &format!(
-                "{function}: buffer of {} bytes is too small, {} needed",
-                out.len(),
-                bytes.len()
-            ),
-        ));
-    }
-    out[..bytes.len()].copy_from_slice(&bytes);
-    Ok(Status::Ok)
-}
-
-/// fmi3DeserializeFMUState: the restored state into `existing` or a new FMU state in `slot`.
-pub fn deserialize_into<M: Model>(
-    inst: &Instance<M>,
-    function: &str,
-    bytes: &[u8],
-    slot: &mut fmi3FMUState,
-    existing: Option<&mut State<M>>,
-) -> Result<Status, Status> {
-    let state = snapshot::deserialize::<M>(bytes, &M::INFO.guid())
-        .map_err(|why| inst.fail(Status::Error, &format!("{function}: {why}")))?;
-    match existing {
-        Some(existing) => *existing = state,
-        None => *slot = Box::into_raw(Box::new(state)).cast(),
-    }
     Ok(Status::Ok)
 }

@@ -662,38 +662,33 @@ fn fmi3GetVariableDependencies(
 
 fn fmi3GetFMUState(c: fmi3Instance, state: *mut fmi3FMUState) -> fmi3Status {
     const F: &str = "fmi3GetFMUState";
-    // SAFETY: `c` is NULL or a live instance of M; `state` is NULL or points to
-    // NULL or to an FMU state of this model.
+    // SAFETY: `c` is NULL or a live instance of M; `state` is NULL or writable.
     let (inst, slot) = unsafe { (instance::<M>(c), state.as_mut()) };
     guarded(inst, F, allowed::FMU_STATE, |inst| {
         let slot = need(inst, F, "FMUState", slot)?;
-        // SAFETY: `*slot` is NULL or an FMU state of this model (see above).
-        let existing = unsafe { fmu_state::<M>(*slot) };
-        Ok(get_fmu_state(inst, slot, existing))
+        *slot = state_pointer(inst.get_fmu_state(F, handle(*slot))?);
+        Ok(Status::Ok)
     })
 }
 
 fn fmi3SetFMUState(c: fmi3Instance, state: fmi3FMUState) -> fmi3Status {
     const F: &str = "fmi3SetFMUState";
-    // SAFETY: `c` is NULL or a live instance of M; `state` is NULL or an FMU state of it.
-    let (inst, snapshot) = unsafe { (instance::<M>(c), fmu_state::<M>(state)) };
+    // SAFETY: `c` is NULL or a live instance of M.
+    let inst = unsafe { instance::<M>(c) };
     guarded(inst, F, allowed::FMU_STATE, |inst| {
-        let snapshot = need(inst, F, "FMUState", snapshot)?;
-        Ok(set_fmu_state(inst, F, snapshot))
+        let state = need(inst, F, "FMUState", handle(state))?;
+        inst.set_fmu_state(F, state)
     })
 }
 
 fn fmi3FreeFMUState(c: fmi3Instance, state: *mut fmi3FMUState) -> fmi3Status {
     const F: &str = "fmi3FreeFMUState";
-    // SAFETY: `c` is NULL or a live instance of M; `state` is NULL or points to
-    // NULL or to an FMU state of this model.
+    // SAFETY: `c` is NULL or a live instance of M; `state` is NULL or writable.
     let (inst, slot) = unsafe { (instance::<M>(c), state.as_mut()) };
     guarded(inst, F, allowed::FMU_STATE, |inst| {
         let slot = need(inst, F, "FMUState", slot)?;
-        if !slot.is_null() {
-            // SAFETY: a non-NULL `*slot` came from Box::into_raw in this front
-            // end; the host gives it back once (it is set to NULL here).
-            drop(unsafe { Box::from_raw(slot.cast::<fmu_core::State<M>>()) });
+        if let Some(state) = handle(*slot) {
+            inst.free_fmu_state(F, state)?;
             *slot = std::ptr::null_mut();
         }
         Ok(Status::Ok)
@@ -706,13 +701,12 @@ fn fmi3SerializedFMUStateSize(
     size: *mut usize,
 ) -> fmi3Status {
     const F: &str = "fmi3SerializedFMUStateSize";
-    // SAFETY: `c` is NULL or a live instance of M; `state` is NULL or an FMU state
-    // of it; `size` is NULL or writable.
-    let (inst, snapshot, size) = unsafe { (instance::<M>(c), fmu_state::<M>(state), size.as_mut()) };
+    // SAFETY: `c` is NULL or a live instance of M; `size` is NULL or writable.
+    let (inst, size) = unsafe { (instance::<M>(c), size.as_mut()) };
     guarded(inst, F, allowed::FMU_STATE, |inst| {
-        let snapshot = need(inst, F, "FMUState", snapshot)?;
+        let state = need(inst, F, "FMUState", handle(state))?;
         let size = need(inst, F, "size", size)?;
-        *size = serialized(inst, F, snapshot)?.len();
+        *size = inst.serialize_fmu_state(F, state)?.len();
         Ok(Status::Ok)
     })
 }
@@ -724,14 +718,12 @@ fn fmi3SerializeFMUState(
     size: usize,
 ) -> fmi3Status {
     const F: &str = "fmi3SerializeFMUState";
-    // SAFETY: `c` is NULL or a live instance of M; `state` is NULL or an FMU state
-    // of it; `buffer` holds `size` bytes.
-    let (inst, snapshot, out) =
-        unsafe { (instance::<M>(c), fmu_state::<M>(state), slice_mut(buffer, size)) };
+    // SAFETY: `c` is NULL or a live instance of M; `buffer` holds `size` bytes.
+    let (inst, out) = unsafe { (instance::<M>(c), slice_mut(buffer, size)) };
     guarded(inst, F, allowed::FMU_STATE, |inst| {
-        let snapshot = need(inst, F, "FMUState", snapshot)?;
+        let state = need(inst, F, "FMUState", handle(state))?;
         let out = need(inst, F, "serializedState", out)?;
-        serialize_into(inst, F, snapshot, out)
+        inst.serialize_fmu_state_into(F, state, out)
     })
 }
 
@@ -743,14 +735,13 @@ fn fmi3DeserializeFMUState(
 ) -> fmi3Status {
     const F: &str = "fmi3DeserializeFMUState";
     // SAFETY: `c` is NULL or a live instance of M; `buffer` holds `size` bytes;
-    // `state` is NULL or points to NULL or to an FMU state of this model.
+    // `state` is NULL or writable.
     let (inst, bytes, slot) = unsafe { (instance::<M>(c), slice(buffer, size), state.as_mut()) };
     guarded(inst, F, allowed::FMU_STATE, |inst| {
         let slot = need(inst, F, "FMUState", slot)?;
         let bytes = need(inst, F, "serializedState", bytes)?;
-        // SAFETY: `*slot` is NULL or an FMU state of this model (see above).
-        let existing = unsafe { fmu_state::<M>(*slot) };
-        deserialize_into(inst, F, bytes, slot, existing)
+        *slot = state_pointer(inst.deserialize_fmu_state(F, bytes, handle(*slot))?);
+        Ok(Status::Ok)
     })
 }
 

@@ -6,6 +6,7 @@
 use std::ffi::{CStr, c_char};
 use std::panic::{AssertUnwindSafe, catch_unwind};
 
+use crate::fmu_states::Handle;
 use crate::instance::{Instance, Mask};
 use crate::logging::Status;
 use crate::model::Model;
@@ -118,6 +119,17 @@ pub unsafe fn category_names<'a, M: Model>(
         names.push(name.map_err(|why| inst.fail(Status::Error, &format!("{function}: {why}")))?);
     }
     Ok(names)
+}
+
+/// The handle of an FMU state pointer of the host (NULL: none). The pointer is
+/// never dereferenced: the instance finds its FMU states by handle.
+pub fn handle<T>(state: *mut T) -> Option<Handle> {
+    (!state.is_null()).then(|| state.addr())
+}
+
+/// The opaque pointer the host receives for an FMU state.
+pub fn state_pointer<T>(handle: Handle) -> *mut T {
+    std::ptr::without_provenance_mut(handle)
 }
 
 fn panic_text(payload: Box<dyn std::any::Any + Send>) -> String {

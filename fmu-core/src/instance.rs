@@ -9,6 +9,7 @@ use model_description::format_real as g;
 use model_description::{Causality, Initial, Kind, ValueType, Variability, Variable};
 use serde::{Deserialize, Serialize};
 
+use crate::fmu_states::FmuStates;
 use crate::logging::{Category, Logger, Status};
 use crate::model::{Experiment, Model, StepError};
 use crate::values::{Value, Values};
@@ -96,6 +97,8 @@ pub struct Instance<M: Model> {
     pub logger: Logger,
     pub interface: Interface,
     pub state: State<M>,
+    /// The FMU states the host took of this instance (freed with it).
+    pub fmu_states: FmuStates<M>,
 }
 
 impl<M: Model> Instance<M> {
@@ -104,6 +107,7 @@ impl<M: Model> Instance<M> {
             logger,
             interface,
             state: State::start(interface),
+            fmu_states: FmuStates::default(),
         }
     }
 

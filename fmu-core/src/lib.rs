@@ -12,12 +12,14 @@
 //! allowed in. Nothing here is specific to a model or to one standard's C types.
 
 pub mod boundary;
+pub mod fmu_states;
 pub mod instance;
 pub mod logging;
 pub mod model;
 pub mod snapshot;
 pub mod values;
 
+pub use fmu_states::Handle;
 pub use instance::{Instance, Interface, MachineState, Mask, State};
 pub use logging::{Category, LogSink, Logger, NoSink, Status};
 pub use model::{EventUpdate, Experiment, Model, ModelError, StepError};

@@ -151,6 +151,13 @@ pub trait Model: Clone + 'static {
 
     /// Restores the state of [`Model::save`] into a model made by
     /// [`Model::new`] from the restored `values`; refuses what a run could not
-    /// have produced.
+    /// have produced (non-finite numbers, values that contradict the parameters).
     fn restore(&mut self, saved: Self::Saved, values: &Values) -> Result<(), String>;
+
+    /// Whether the model's run has started (its exit of initialization
+    /// succeeded), so a restored FMU state can be checked against its
+    /// state-machine state; `None` for a model that keeps no such flag.
+    fn run_started(&self) -> Option<bool> {
+        None
+    }
 }

@@ -17,7 +17,10 @@
 use serde::de::DeserializeOwned;
 use serde::{Deserialize, Serialize};
 
+use model_description::format_real as g;
+
 use crate::instance::{Interface, MachineState, State, check_value};
+use crate::logging::{Logger, NoSink};
 use crate::model::{Experiment, Model};
 use crate::values::Values;
 
@@ -124,9 +127,19 @@ pub fn read_body<S: DeserializeOwned>(buffer: &[u8], token: &str) -> Result<Body
     Ok(body)
 }
 
+/// The state of a body, validated as a fresh instance is: every value a setter
+/// stores passes the setter's checks (type, range, enumeration item, the
+/// model's check of Reals), the experiment and the times are what
+/// SetupExperiment and the steps produce, a run that has started has
+/// parameters its exit of initialization accepts and a model that agrees that
+/// it has started, and the model accepts its own part. The first violation is
+/// the error, naming the variable or field and the reason.
 fn restore<M: Model>(body: Body<M::Saved>) -> Result<State<M>, String> {
     if !body.machine.belongs_to(body.interface) {
-        return Err("the state-machine state does not belong to the interface".into());
+        return Err(format!(
+            "the state-machine state {:?} does not belong to {:?}",
+            body.machine, body.interface
+        ));
     }
     let variables = M::INFO.variables;
     if body.values.len() != variables.len() {
@@ -141,23 +154,30 @@ fn restore<M: Model>(body: Body<M::Saved>) -> Result<State<M>, String> {
         if !value.fits(v) {
             return Err(format!("the value of {} has the wrong type", v.name));
         }
-        // Parameters and inputs must be values a setter would have accepted.
-        if matches!(v.kind, model_description::Kind::Real { .. })
-            && v.has_start()
-            && check_value(&state.model, v, vr, *value).is_err()
+        // Parameters and inputs must be values a setter would have accepted;
+        // calculated values are computed again (below), never taken from the buffer.
+        if v.has_start()
+            && let Err(why) = check_value(&state.model, v, vr, *value)
         {
-            return Err(format!(
-                "invalid value {} of {} in the buffer",
-                body.values.real(vr),
-                v.name
-            ));
+            return Err(format!("invalid value of {} in the buffer: {why}", v.name));
         }
+    }
+    check_times(&body)?;
+    let started = body.machine.is_running_or_ended();
+    if started && body.machine != MachineState::Error {
+        // The parameters must be a set that the exit of initialization accepts.
+        let mut values = body.values.clone();
+        let silent = Logger::new(Box::new(NoSink), false);
+        M::new(&values)
+            .exit_initialization(&mut values, &body.experiment, &silent)
+            .map_err(|why| format!("the parameters in the buffer are refused: {}", why.0))?;
     }
     state.machine = body.machine;
     state.time = body.time;
     state.last_successful_time = body.last_successful_time;
     state.experiment = body.experiment;
-    state.dirty = body.dirty;
+    // Calculated values follow from the rest: computed again before they are read.
+    state.dirty = true;
     state.terminated = body.terminated;
     state.values = body.values;
     state.model = M::new(&state.values);
@@ -165,8 +185,63 @@ fn restore<M: Model>(body: Body<M::Saved>) -> Result<State<M>, String> {
         .model
         .restore(body.model, &state.values)
         .map_err(|e| format!("invalid model state: {e}"))?;
-    if !state.time.is_finite() {
-        return Err("invalid time in the buffer".into());
+    if let Some(model_started) = state.model.run_started() {
+        let consistent = match state.machine {
+            MachineState::Instantiated => !model_started,
+            MachineState::InitializationMode | MachineState::Error => true,
+            _ => model_started,
+        };
+        if !consistent {
+            return Err(format!(
+                "the model's run has {}started, but the state machine is in {:?}",
+                if model_started { "" } else { "not " },
+                state.machine
+            ));
+        }
     }
     Ok(state)
+}
+
+/// The experiment and times of a body: those SetupExperiment accepts, and
+/// (Co-Simulation) a time that starts at the start time and only moves forward.
+fn check_times<S>(body: &Body<S>) -> Result<(), String> {
+    let e = &body.experiment;
+    let bad = |what: &str, x: f64, why: &str| Err(format!("{what} {} {why}", g(x)));
+    if !e.start_time.is_finite() {
+        return bad("startTime", e.start_time, "is not a finite number");
+    }
+    if let Some(stop) = e.stop_time
+        && (stop.is_nan() || stop < e.start_time)
+    {
+        return bad("stopTime", stop, "is not a number at or after startTime");
+    }
+    if !body.time.is_finite() {
+        return bad("the time", body.time, "is not a finite number");
+    }
+    if !body.last_successful_time.is_finite() {
+        return bad(
+            "the last successful time",
+            body.last_successful_time,
+            "is not a finite number",
+        );
+    }
+    // Model Exchange: the importer sets the time (SetTime), in any order.
+    if body.interface != Interface::CoSimulation {
+        return Ok(());
+    }
+    if !body.machine.is_running_or_ended() {
+        if body.time != e.start_time {
+            return bad("the time", body.time, "is not the startTime before the run");
+        }
+    } else if !(e.start_time <= body.last_successful_time && body.last_successful_time <= body.time)
+    {
+        return Err(format!(
+            "the times in the buffer are out of order (startTime {}, last successful time {}, \
+             time {})",
+            g(e.start_time),
+            g(body.last_successful_time),
+            g(body.time)
+        ));
+    }
+    Ok(())
 }

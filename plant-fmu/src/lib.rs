@@ -385,6 +385,10 @@ impl Model for Plant {
         }
     }
 
+    fn run_started(&self) -> Option<bool> {
+        Some(self.initialized)
+    }
+
     fn restore(&mut self, saved: SavedPlant, values: &Values) -> Result<(), String> {
         let x = State::from(saved.x);
         let h_next = saved.h_next;
@@ -644,5 +648,71 @@ mod tests {
         let mut bad = saved;
         bad.x[2] = f64::NAN;
         assert!(other.restore(bad, &v).is_err());
+    }
+
+    /// The plant in the glue's instance, in initialization mode or after its first step.
+    fn instance(step: bool) -> fmu_core::Instance<Plant> {
+        use fmu_core::{Interface, NoSink, Status};
+        let logger = Logger::new(Box::new(NoSink), false);
+        let mut inst = fmu_core::Instance::new(logger, Interface::CoSimulation);
+        assert_eq!(
+            inst.setup_experiment("setup", Experiment::default()),
+            Status::Ok
+        );
+        inst.enter_initialization();
+        if step {
+            assert_eq!(inst.exit_initialization("exit"), Status::Ok);
+            assert_eq!(inst.do_step("step", 0.0, 1e-3), Status::Ok);
+        }
+        inst
+    }
+
+    /// Issue 10 item 7: forged FMU states (checksum recomputed) that a run cannot
+    /// produce are refused, naming what is wrong, and change nothing.
+    #[test]
+    fn forged_fmu_states_are_refused() {
+        use fmu_core::fmu_states::forgery_refusal;
+        use fmu_core::snapshot::Body;
+        use fmu_core::{MachineState, Value};
+        type Forge = Box<dyn FnOnce(&mut Body<SavedPlant>)>;
+        let running: [(&str, Forge); 6] = [
+            (
+                "invalid value of m2 in the buffer",
+                Box::new(|b| b.values.set_real(Var::m2, -1.0)),
+            ),
+            (
+                "the value of linear has the wrong type",
+                Box::new(|b| b.values.set(Var::linear.index(), Value::Float64(0.5))),
+            ),
+            ("invalid model state", Box::new(|b| b.model.x[1] = f64::NAN)),
+            (
+                "startTime NaN is not a finite number",
+                Box::new(|b| b.experiment.start_time = f64::NAN),
+            ),
+            (
+                "stopTime -1",
+                Box::new(|b| b.experiment.stop_time = Some(-1.0)),
+            ),
+            ("out of order", Box::new(|b| b.last_successful_time = 1.0)),
+        ];
+        let uninitialized: [(&str, Forge); 1] = [(
+            "the model's run has not started, but the state machine is in StepComplete",
+            Box::new(|b| b.machine = MachineState::StepComplete),
+        )];
+        let mut unexplained = Vec::new();
+        for (step, cases) in [
+            (true, Vec::from(running)),
+            (false, Vec::from(uninitialized)),
+        ] {
+            let mut inst = instance(step);
+            for (reason, forge) in cases {
+                let why = forgery_refusal(&mut inst, forge);
+                if !why.contains(reason) {
+                    unexplained.push(format!("expected \"{reason}\" in: {why}"));
+                }
+            }
+            assert!(inst.fmu_states.is_empty());
+        }
+        assert!(unexplained.is_empty(), "{unexplained:#?}");
     }
 }

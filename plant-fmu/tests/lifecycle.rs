@@ -13,7 +13,7 @@
 //! FMU binary do (the exports themselves live in the cdylib crate).
 
 use conformance_rust_importer::{
-    Api, CountingAllocator, LoopRefs, Pair, Slave, assert_bit_identical, counts, ok,
+    Api, CountingAllocator, LoopRefs, Pair, Slave, assert_bit_identical, counts, fmi2Status, ok,
 };
 use rotary_inverted_pendulum::{INFO, Plant, Var};
 use state_feedback_controller::{Controller, INFO as CONTROLLER_INFO, Var as C};
@@ -227,4 +227,53 @@ fn do_step_does_not_allocate() {
         );
         ok(plant.terminate(), "fmi2Terminate");
     }
+}
+
+/// FMU states the host never frees are freed by fmi2FreeInstance (issue 10
+/// item 7: each forgotten state used to leak), and an FMU state is only
+/// accepted by the instance that holds it.
+#[test]
+fn fmu_states_left_unfreed_are_freed_with_the_instance() {
+    let api = Api::of::<Plant>();
+    let guid = INFO.guid();
+    let run = |forget: usize| {
+        let mut plant = Slave::instantiate(&api, "plant", &guid).expect("fmi2Instantiate");
+        plant.setup_and_enter_initialization(0.0);
+        ok(plant.exit_initialization(), "fmi2ExitInitializationMode");
+        let mut buffer = Vec::new();
+        for _ in 0..forget {
+            let state = plant.get_state();
+            plant.serialize(&state, &mut buffer);
+            let restored = plant.try_deserialize(&buffer).expect("deserialize");
+            // Neither is given back with fmi2FreeFMUstate.
+            let _forgotten = (state, restored);
+        }
+        let held = counts();
+        drop(plant); // fmi2FreeInstance
+        held
+    };
+    run(1); // warm-up (lazily made statics)
+    let baseline = counts();
+    let held = run(5);
+    assert!(
+        held.live_bytes > baseline.live_bytes + 5 * 2 * 256,
+        "the states were held: {held:?} vs {baseline:?}"
+    );
+    let after = counts();
+    assert_eq!(
+        (after.live_bytes, after.live_blocks),
+        (baseline.live_bytes, baseline.live_blocks),
+        "fmi2FreeInstance left forgotten FMU states behind"
+    );
+
+    let mut a = Slave::instantiate(&api, "a", &guid).expect("fmi2Instantiate");
+    let mut b = Slave::instantiate(&api, "b", &guid).expect("fmi2Instantiate");
+    let of_a = a.get_state();
+    assert_eq!(
+        b.set_state(&of_a),
+        fmi2Status::fmi2Error,
+        "a state of another instance"
+    );
+    assert_eq!(a.set_state(&of_a), fmi2Status::fmi2OK);
+    a.free_state(of_a);
 }
