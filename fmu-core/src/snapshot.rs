@@ -17,12 +17,13 @@
 use serde::de::DeserializeOwned;
 use serde::{Deserialize, Serialize};
 
+use model_description::Causality;
 use model_description::format_real as g;
 
 use crate::instance::{Interface, MachineState, State, check_value};
 use crate::logging::{Logger, NoSink};
 use crate::model::{Experiment, Model};
-use crate::values::Values;
+use crate::values::{Value, Values};
 
 /// The first bytes of every serialized FMU state of this core.
 const MAGIC: [u8; 8] = *b"FMUCORE\0";
@@ -132,8 +133,9 @@ pub fn read_body<S: DeserializeOwned>(buffer: &[u8], token: &str) -> Result<Body
 /// model's check of Reals), the experiment and the times are what
 /// SetupExperiment and the steps produce, a run that has started has
 /// parameters its exit of initialization accepts and a model that agrees that
-/// it has started, and the model accepts its own part. The first violation is
-/// the error, naming the variable or field and the reason.
+/// it has started, calculated values the buffer calls current are the model's,
+/// and the model accepts its own part. The first violation is the error, naming
+/// the variable or field and the reason.
 fn restore<M: Model>(body: Body<M::Saved>) -> Result<State<M>, String> {
     if !body.machine.belongs_to(body.interface) {
         return Err(format!(
@@ -155,7 +157,7 @@ fn restore<M: Model>(body: Body<M::Saved>) -> Result<State<M>, String> {
             return Err(format!("the value of {} has the wrong type", v.name));
         }
         // Parameters and inputs must be values a setter would have accepted;
-        // calculated values are computed again (below), never taken from the buffer.
+        // calculated values must be the model's (below).
         if v.has_start()
             && let Err(why) = check_value(&state.model, v, vr, *value)
         {
@@ -165,8 +167,15 @@ fn restore<M: Model>(body: Body<M::Saved>) -> Result<State<M>, String> {
     check_times(&body)?;
     let started = body.machine.is_running_or_ended();
     if started && body.machine != MachineState::Error {
-        // The parameters must be a set that the exit of initialization accepts.
+        // The parameters must be a set that the exit of initialization accepts (with
+        // the inputs at their start values: inputs are the setters' business, and one
+        // may legitimately be too large for the next step).
         let mut values = body.values.clone();
+        for (vr, v) in variables.iter().enumerate() {
+            if v.causality == Causality::Input {
+                values.set(vr, Value::start_of(v));
+            }
+        }
         let silent = Logger::new(Box::new(NoSink), false);
         M::new(&values)
             .exit_initialization(&mut values, &body.experiment, &silent)
@@ -176,8 +185,7 @@ fn restore<M: Model>(body: Body<M::Saved>) -> Result<State<M>, String> {
     state.time = body.time;
     state.last_successful_time = body.last_successful_time;
     state.experiment = body.experiment;
-    // Calculated values follow from the rest: computed again before they are read.
-    state.dirty = true;
+    state.dirty = body.dirty;
     state.terminated = body.terminated;
     state.values = body.values;
     state.model = M::new(&state.values);
@@ -185,6 +193,9 @@ fn restore<M: Model>(body: Body<M::Saved>) -> Result<State<M>, String> {
         .model
         .restore(body.model, &state.values)
         .map_err(|e| format!("invalid model state: {e}"))?;
+    if !state.dirty {
+        check_calculated(&state)?;
+    }
     if let Some(model_started) = state.model.run_started() {
         let consistent = match state.machine {
             MachineState::Instantiated => !model_started,
@@ -200,6 +211,38 @@ fn restore<M: Model>(body: Body<M::Saved>) -> Result<State<M>, String> {
         }
     }
     Ok(state)
+}
+
+/// Calculated values a buffer says are up to date must be those the model computes
+/// from the rest of the state (bit for bit: the model is deterministic).
+fn check_calculated<M: Model>(state: &State<M>) -> Result<(), String> {
+    let mut scratch = state.clone();
+    scratch
+        .model
+        .calculate(&mut scratch.values)
+        .map_err(|why| format!("the calculated values cannot be computed: {why}"))?;
+    let stored = state.values.as_slice();
+    let computed = scratch.values.as_slice();
+    let same = |a: &Value, b: &Value| match (a, b) {
+        (Value::Float64(a), Value::Float64(b)) => a.to_bits() == b.to_bits(),
+        _ => a == b,
+    };
+    match (0..stored.len()).find(|&vr| !same(&stored[vr], &computed[vr])) {
+        None => Ok(()),
+        Some(vr) => Err(format!(
+            "{} = {} in the buffer, but the model computes {}",
+            M::INFO.variables[vr].name,
+            shown(stored[vr]),
+            shown(computed[vr])
+        )),
+    }
+}
+
+fn shown(value: Value) -> String {
+    match value {
+        Value::Float64(x) => g(x),
+        other => format!("{other:?}"),
+    }
 }
 
 /// The experiment and times of a body: those SetupExperiment accepts, and

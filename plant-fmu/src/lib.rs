@@ -675,7 +675,7 @@ mod tests {
         use fmu_core::snapshot::Body;
         use fmu_core::{MachineState, Value};
         type Forge = Box<dyn FnOnce(&mut Body<SavedPlant>)>;
-        let running: [(&str, Forge); 6] = [
+        let running: [(&str, Forge); 7] = [
             (
                 "invalid value of m2 in the buffer",
                 Box::new(|b| b.values.set_real(Var::m2, -1.0)),
@@ -694,6 +694,13 @@ mod tests {
                 Box::new(|b| b.experiment.stop_time = Some(-1.0)),
             ),
             ("out of order", Box::new(|b| b.last_successful_time = 1.0)),
+            (
+                "in the buffer, but the model computes",
+                Box::new(|b| {
+                    b.dirty = false;
+                    b.values.set_real(Var::alpha2, 1e300);
+                }),
+            ),
         ];
         let uninitialized: [(&str, Forge); 1] = [(
             "the model's run has not started, but the state machine is in StepComplete",
