@@ -1011,28 +1011,13 @@ mod tests {
         assert!(other.restore(bad, &v).is_err());
     }
 
-    /// A controller after its first step, in the glue's instance.
-    fn running() -> fmu_core::Instance<Controller> {
-        use fmu_core::{Interface, NoSink, Status};
-        let logger = Logger::new(Box::new(NoSink), false);
-        let mut inst = fmu_core::Instance::new(logger, Interface::CoSimulation);
-        assert_eq!(
-            inst.setup_experiment("setup", Experiment::default()),
-            Status::Ok
-        );
-        inst.enter_initialization();
-        assert_eq!(inst.exit_initialization("exit"), Status::Ok);
-        assert_eq!(inst.do_step("step", 0.0, 1e-3), Status::Ok);
-        inst
-    }
-
     /// Issue 10 item 7: forged FMU states (checksum recomputed) that a run cannot
     /// produce are refused, naming what is wrong, and change nothing.
     #[test]
     fn forged_fmu_states_are_refused() {
         use fmu_core::fmu_states::forgery_refusal;
         use fmu_core::{MachineState, Value};
-        let mut inst = running();
+        let mut inst = fmu_core::fmu_states::instance_for_tests::<Controller>(true);
         type Forge = Box<dyn FnOnce(&mut fmu_core::snapshot::Body<SavedController>)>;
         let cases: [(&str, Forge); 9] = [
             (

@@ -212,3 +212,21 @@ pub fn forgery_refusal<M: Model>(
     }
     why
 }
+
+/// Test support: a Co-Simulation instance of `M` with default values, set up for
+/// start time 0 and in initialization mode, or (`step`) after its first step of 1 ms.
+#[doc(hidden)]
+pub fn instance_for_tests<M: Model>(step: bool) -> Instance<M> {
+    use crate::instance::Interface;
+    use crate::logging::{Logger, NoSink};
+    let logger = Logger::new(Box::new(NoSink), false);
+    let mut inst = Instance::new(logger, Interface::CoSimulation);
+    let setup = inst.setup_experiment("setup", crate::model::Experiment::default());
+    assert_eq!(setup, Status::Ok);
+    inst.enter_initialization();
+    if step {
+        assert_eq!(inst.exit_initialization("exit"), Status::Ok);
+        assert_eq!(inst.do_step("step", 0.0, 1e-3), Status::Ok);
+    }
+    inst
+}

@@ -650,23 +650,6 @@ mod tests {
         assert!(other.restore(bad, &v).is_err());
     }
 
-    /// The plant in the glue's instance, in initialization mode or after its first step.
-    fn instance(step: bool) -> fmu_core::Instance<Plant> {
-        use fmu_core::{Interface, NoSink, Status};
-        let logger = Logger::new(Box::new(NoSink), false);
-        let mut inst = fmu_core::Instance::new(logger, Interface::CoSimulation);
-        assert_eq!(
-            inst.setup_experiment("setup", Experiment::default()),
-            Status::Ok
-        );
-        inst.enter_initialization();
-        if step {
-            assert_eq!(inst.exit_initialization("exit"), Status::Ok);
-            assert_eq!(inst.do_step("step", 0.0, 1e-3), Status::Ok);
-        }
-        inst
-    }
-
     /// Issue 10 item 7: forged FMU states (checksum recomputed) that a run cannot
     /// produce are refused, naming what is wrong, and change nothing.
     #[test]
@@ -711,7 +694,7 @@ mod tests {
             (true, Vec::from(running)),
             (false, Vec::from(uninitialized)),
         ] {
-            let mut inst = instance(step);
+            let mut inst = fmu_core::fmu_states::instance_for_tests::<Plant>(step);
             for (reason, forge) in cases {
                 let why = forgery_refusal(&mut inst, forge);
                 if !why.contains(reason) {
