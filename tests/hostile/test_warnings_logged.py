@@ -123,3 +123,21 @@ def test_fmi2_calls_that_return_ok_log_nothing_with_logging_off(child):
     statuses, messages = child(ok_calls_stay_quiet)
     assert statuses == [OK, OK]
     assert messages == [], "debug logging is off"
+
+
+def controller_design_warning():
+    with ch.Controller(logging_on=False) as c:
+        c.setup()
+        # poles this fast are reported with a relative error the design warns about
+        c.set(**ch.design_params("pole_placement", poles=[-1e5, -1.1e5, -1.2e5, -1.3e5]))
+        c.messages.clear()
+        status = c.exit_init()
+        return status, list(c.messages)
+
+
+def test_fmi2_a_warning_of_exit_initialization_is_logged_with_logging_off(child):
+    status, messages = child(controller_design_warning)
+    assert status == WARNING
+    warnings = [m for m in messages if m[0] == WARNING]
+    assert warnings and all(m[1] == CATEGORY[WARNING] for m in warnings), messages
+    assert any("relative error of about" in m[2] for m in warnings), messages
