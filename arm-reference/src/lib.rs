@@ -2,7 +2,11 @@
 //! without inputs (constant, step, square wave, sine, minimum-jerk square wave).
 //!
 //! The output is a closed-form function of time ([`Profile::value`]), so a
-//! communication step only advances the time.
+//! communication step only advances the time. The profile's `start_time` is an
+//! absolute time, like the experiment's; the time since it is computed from the
+//! time elapsed since the experiment's start, so a run started at 1e6 s with
+//! `start_time = 1e6 + 1` gives the same set-point as one started at 0 with
+//! `start_time = 1`, bit for bit.
 
 use fmu_core::{Experiment, Logger, Model, ModelError, StepError, Values};
 use model_description::{
@@ -180,7 +184,18 @@ impl Profile {
 
     /// theta1_ref at time t.
     pub fn value(&self, t: f64) -> f64 {
-        let tau = t - self.start_time;
+        self.value_after(t - self.start_time)
+    }
+
+    /// theta1_ref at the time `elapsed` after the experiment's start `experiment_start`:
+    /// `start_time - experiment_start` is exact when the two are close, where `t -
+    /// start_time` in absolute time would round to the resolution of t.
+    pub fn value_since(&self, experiment_start: f64, elapsed: f64) -> f64 {
+        self.value_after(elapsed - (self.start_time - experiment_start))
+    }
+
+    /// theta1_ref at the time `tau` after the profile's start.
+    fn value_after(&self, tau: f64) -> f64 {
         let a = self.amplitude;
         let level = |half: f64| if half.rem_euclid(2.0) == 0.0 { a } else { -a };
         let relative = match self.shape {
@@ -200,10 +215,12 @@ impl Profile {
     }
 }
 
-/// The instance's internal state: the current communication point.
+/// The instance's internal state: the current communication point, as the
+/// experiment's start time and the time elapsed since.
 #[derive(Clone, Debug, PartialEq)]
 pub struct ArmReference {
-    time: f64,
+    start_time: f64,
+    elapsed: f64,
     profile: Option<Profile>,
 }
 
@@ -211,7 +228,8 @@ pub struct ArmReference {
 /// profile follows from the fixed parameters).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct SavedArmReference {
-    time: f64,
+    start_time: f64,
+    elapsed: f64,
     initialized: bool,
 }
 
@@ -221,7 +239,8 @@ impl Model for ArmReference {
 
     fn new(_values: &Values) -> Self {
         ArmReference {
-            time: 0.0,
+            start_time: 0.0,
+            elapsed: 0.0,
             profile: None,
         }
     }
@@ -231,7 +250,10 @@ impl Model for ArmReference {
             Some(p) => p,
             None => Profile::from_values(v)?,
         };
-        v.set_real(Var::theta1_ref, profile.value(self.time));
+        v.set_real(
+            Var::theta1_ref,
+            profile.value_since(self.start_time, self.elapsed),
+        );
         Ok(())
     }
 
@@ -242,18 +264,21 @@ impl Model for ArmReference {
         _log: &Logger,
     ) -> Result<(), ModelError> {
         self.profile = Some(Profile::from_values(v)?);
-        self.time = experiment.start_time;
+        self.start_time = experiment.start_time;
+        self.elapsed = 0.0;
         Ok(())
     }
 
+    /// `t` is the time since the experiment's start.
     fn do_step(&mut self, _v: &mut Values, t: f64, h: f64, _log: &Logger) -> Result<(), StepError> {
-        self.time = t + h;
+        self.elapsed = t + h;
         Ok(())
     }
 
     fn save(&self) -> SavedArmReference {
         SavedArmReference {
-            time: self.time,
+            start_time: self.start_time,
+            elapsed: self.elapsed,
             initialized: self.profile.is_some(),
         }
     }
@@ -263,10 +288,11 @@ impl Model for ArmReference {
     }
 
     fn restore(&mut self, saved: SavedArmReference, values: &Values) -> Result<(), String> {
-        if !saved.time.is_finite() {
-            return Err("invalid time".into());
+        if !(saved.start_time.is_finite() && saved.elapsed.is_finite() && saved.elapsed >= 0.0) {
+            return Err("invalid start time or elapsed time".into());
         }
-        self.time = saved.time;
+        self.start_time = saved.start_time;
+        self.elapsed = saved.elapsed;
         self.profile = if saved.initialized {
             Some(Profile::from_values(values)?)
         } else {
@@ -329,6 +355,27 @@ mod tests {
             let x = p.value(k as f64 * 1e-3);
             assert!((x - previous).abs() < 2e-3, "jump at {k}");
             previous = x;
+        }
+    }
+
+    #[test]
+    fn the_set_point_after_the_start_does_not_depend_on_the_start() {
+        for shape in [Shape::Step, Shape::Square, Shape::Sine, Shape::Smooth] {
+            let at_zero = Profile { shape, ..square() };
+            for start in [1e6, 1e9] {
+                let later = Profile {
+                    start_time: start + at_zero.start_time,
+                    ..at_zero
+                };
+                for k in 0..20_000 {
+                    let elapsed = k as f64 * 1e-3;
+                    assert_eq!(
+                        later.value_since(start, elapsed),
+                        at_zero.value_since(0.0, elapsed),
+                        "{shape:?} from {start} at {elapsed}"
+                    );
+                }
+            }
         }
     }
 

@@ -3,7 +3,9 @@
 //! The gain is designed at fmi2ExitInitializationMode from the design
 //! parameters ([`design`]), on the linearization of the same physics the plant
 //! integrates. u is recomputed at the sample instants `t0 + k Ts` from the
-//! inputs the master has set, and held in between (zero-order hold).
+//! inputs the master has set, and held in between (zero-order hold). Sample
+//! instants are counted in the time elapsed since the start `t0`, which the
+//! FMU core accumulates exactly, so they do not depend on the size of `t0`.
 
 pub mod design;
 pub mod estimator;
@@ -372,7 +374,7 @@ pub struct Controller {
     u_max: f64,
     sample_period: f64,
     start_time: f64,
-    /// Current communication point.
+    /// Current communication point, as the time elapsed since `start_time`.
     time: f64,
     /// Index of the next sample instant `start_time + k Ts` not yet taken.
     next_sample: u64,
@@ -431,8 +433,9 @@ impl Controller {
             || (self.time - self.sample_time(self.next_sample)).abs() <= self.sample_slack()
     }
 
+    /// Sample instant `k`, as the time since the start.
     fn sample_time(&self, k: u64) -> f64 {
-        self.start_time + k as f64 * self.sample_period
+        k as f64 * self.sample_period
     }
 
     /// How far a communication point may be from a sample instant and still
@@ -645,7 +648,7 @@ impl Model for Controller {
         v.set_real(
             Var::switch_time,
             if switched {
-                self.time
+                self.start_time + self.time
             } else {
                 self.switch_time
             },
@@ -708,7 +711,7 @@ impl Model for Controller {
         self.u_max = u_max;
         self.sample_period = input.sample_period;
         self.start_time = start_time;
-        self.time = start_time;
+        self.time = 0.0;
         self.next_sample = 0;
         self.initialized = true;
         log.event(&format!(
@@ -718,8 +721,11 @@ impl Model for Controller {
         Ok(())
     }
 
+    /// `t` is the time since the start (the sample grid is counted in it).
     fn do_step(&mut self, v: &mut Values, t: f64, h: f64, log: &Logger) -> Result<(), StepError> {
         // The glue has brought u up to date for the inputs at t.
+        let start_time = self.start_time;
+        let absolute = |t: f64| start_time + t;
         let u = v.real(Var::u);
         if self.is_sample_instant() {
             self.take_sample(v, u);
@@ -732,7 +738,7 @@ impl Model for Controller {
             return Err(StepError::Discard(format!(
                 "the step from t = {} overflows: u = {}, effort = {}, cost = {} for the inputs \
                  theta1, theta2, omega1, omega2, theta1_ref = {:?}; the controller stays there",
-                g(t),
+                g(absolute(t)),
                 g(u),
                 g(effort),
                 g(cost),
@@ -749,9 +755,10 @@ impl Model for Controller {
             if self.sample_time(self.next_sample) < end - self.sample_slack() {
                 self.sample_at_communication_points = true;
                 log.warning(&format!(
-                    "communication step from t = {t} with h = {h} steps over the sample instant \
+                    "communication step from t = {} with h = {h} steps over the sample instant \
                      t = {} (sample_period = {}): sampling at the communication points from now on",
-                    self.sample_time(self.next_sample),
+                    absolute(t),
+                    absolute(self.sample_time(self.next_sample)),
                     self.sample_period
                 ));
             }
@@ -897,10 +904,12 @@ impl Model for Controller {
         // The strategy and the law's parameters are fixed parameters, restored with the values.
         let plant = design_input(values)?.plant;
         // A sample index is a non-negative integer that f64 holds exactly
-        // (sample instants are computed as start_time + k Ts in f64).
+        // (sample instants are computed as k Ts in f64, from the start).
         let valid_index = saved.next_sample <= 1 << f64::MANTISSA_DIGITS;
         let ts = saved.sample_period;
-        if ts.is_nan() || ts <= 0.0 || !valid_index || !saved.time.is_finite() {
+        let valid_time = saved.time.is_finite() && saved.time >= 0.0;
+        if ts.is_nan() || ts <= 0.0 || !valid_index || !valid_time || !saved.start_time.is_finite()
+        {
             return Err("invalid sampling state".into());
         }
         *self = Controller {

@@ -270,8 +270,8 @@ fn a_sample_counter_beyond_exact_integers_is_refused() {
     );
     steps(&mut controller, 0, 10);
 
-    // Craft: next_sample = u64::MAX, with the start time moved back so that
-    // its sample instant t0 + u64::MAX Ts is t = 0.
+    // Craft: next_sample = u64::MAX, at the time since the start that is its
+    // sample instant u64::MAX Ts (sample instants count from the start).
     let snapshot = controller.get_state();
     let mut bytes = Vec::new();
     controller.serialize(&snapshot, &mut bytes);
@@ -280,14 +280,7 @@ fn a_sample_counter_beyond_exact_integers_is_refused() {
         snapshot::read_body(&bytes, &guid).expect("the format of fmu_core::snapshot");
     let ts = state.model.sample_period;
     assert_eq!(ts, 1e-3, "the sample_period field");
-    let t0 = -(u64::MAX as f64 * ts);
-    let t = t0 + u64::MAX as f64 * ts;
-    assert_eq!(t, 0.0);
-    state.time = t; // the core's time
-    state.last_successful_time = t;
-    state.experiment.start_time = t0;
-    state.model.start_time = t0;
-    state.model.time = t;
+    state.model.time = u64::MAX as f64 * ts;
     state.model.sample_at_communication_points = false;
     // The same buffer with a valid counter is accepted, so the refusal below is about it.
     state.model.next_sample = 0;

@@ -227,7 +227,7 @@ pub fn get_float64<M: Model>(
     let mut values = values.into_iter();
     for (slot, &vr) in out.iter_mut().zip(vrs) {
         *slot = if vr == time {
-            inst.state.time
+            inst.state.time()
         } else {
             values.next().unwrap_or(f64::NAN)
         };

@@ -9,6 +9,7 @@ use model_description::format_real as g;
 use model_description::{Causality, Initial, Kind, ValueType, Variability, Variable};
 use serde::{Deserialize, Serialize};
 
+use crate::clock::Clock;
 use crate::fmu_states::FmuStates;
 use crate::logging::{Category, Logger, Status};
 use crate::model::{Experiment, Model, StepError};
@@ -68,7 +69,10 @@ pub struct State<M> {
     /// A snapshot only fits an instance of the same interface.
     pub interface: Interface,
     pub machine: MachineState,
-    pub time: f64,
+    /// The instance's time: the start plus the exactly accumulated steps.
+    pub clock: Clock,
+    /// The master's view: the communication point of the last step plus its
+    /// step size (its start, if it was discarded), as the master computes it.
     pub last_successful_time: f64,
     pub experiment: Experiment,
     /// Calculated values are stale and must be recomputed before a get.
@@ -84,12 +88,17 @@ impl<M: Model> State<M> {
             values,
             interface,
             machine: MachineState::Instantiated,
-            time: 0.0,
+            clock: Clock::default(),
             last_successful_time: 0.0,
             experiment: Experiment::default(),
             dirty: true,
             terminated: false,
         }
+    }
+
+    /// The instance's absolute time.
+    pub fn time(&self) -> f64 {
+        self.clock.now()
     }
 }
 
@@ -202,7 +211,7 @@ impl<M: Model> Instance<M> {
             }
         }
         self.state.experiment = experiment;
-        self.state.time = start;
+        self.state.clock = Clock::starting_at(start);
         self.state.last_successful_time = start;
         Status::Ok
     }
@@ -405,9 +414,6 @@ impl<M: Model> Instance<M> {
                 ),
             );
         }
-        // The master must continue where the last step ended (no gaps, no repeats);
-        // a relative slack absorbs masters that compute t as n * h.
-        let slack = 1e-9 * self.state.time.abs().max(h).max(1e-3);
         if t + h == t {
             return self.fail(
                 Status::Error,
@@ -418,40 +424,24 @@ impl<M: Model> Instance<M> {
                 ),
             );
         }
-        if let Some(stop) = self.state.experiment.stop_time
-            && t + h > stop + slack
-        {
-            return self.fail(
-                Status::Error,
-                &format!(
-                    "{function}: the step from {} to {} goes beyond the stopTime {} of the \
-                     experiment",
-                    g(t),
-                    g(t + h),
-                    g(stop)
-                ),
-            );
-        }
-        if (t - self.state.time).abs() > slack {
-            return self.fail(
-                Status::Error,
-                &format!(
-                    "{function}: currentCommunicationPoint {} is not the current time {} of the \
-                     instance (restore an FMU state to go back in time)",
-                    g(t),
-                    g(self.state.time)
-                ),
-            );
+        if let Err(why) = self.check_communication_point(t, h) {
+            return self.fail(Status::Error, &format!("{function}: {why}"));
         }
         let state = &mut self.state;
         if let Err(why) = state.model.calculate(&mut state.values) {
             return self.fail(Status::Error, &format!("{function}: {why}"));
         }
         self.logger.take_warning();
-        match state.model.do_step(&mut state.values, t, h, &self.logger) {
+        // The model integrates in the time elapsed since the start (the models are
+        // autonomous): the same numbers at every start time.
+        let elapsed = state.clock.elapsed();
+        match state
+            .model
+            .do_step(&mut state.values, elapsed, h, &self.logger)
+        {
             Ok(()) => {
-                state.time = t + h;
-                state.last_successful_time = state.time;
+                state.clock = state.clock.after(h);
+                state.last_successful_time = t + h;
                 state.dirty = true;
                 if self.logger.take_warning() {
                     Status::Warning
@@ -476,6 +466,41 @@ impl<M: Model> Instance<M> {
                 )
             }
         }
+    }
+
+    /// The master must continue where the last step ended (no gaps, no repeats) and not
+    /// step past the stopTime; the reason, with the times, if it does not.
+    fn check_communication_point(&self, t: f64, h: f64) -> Result<(), String> {
+        let now = self.state.clock.now();
+        // The master's point is the instance's time (a master computing t = start + n h
+        // lands within ulps of it) or the master's own last point plus its step (t += h,
+        // which at a large time drifts from the exact sum by up to half an ulp per step).
+        let master_next = self.state.last_successful_time;
+        let off = |reference: f64| (t - reference).abs() > Clock::slack(t, reference, h);
+        if off(now) && off(master_next) {
+            return Err(format!(
+                "currentCommunicationPoint {} is not the current time {} of the instance: it \
+                 is {} s away, more than the {} s that count as the same point for a step of \
+                 {} (restore an FMU state to go back in time)",
+                g(t),
+                g(now),
+                g(t - now),
+                g(Clock::slack(t, now, h)),
+                g(h)
+            ));
+        }
+        if let Some(stop) = self.state.experiment.stop_time {
+            let end = self.state.clock.after(h).now();
+            if end > stop + Clock::slack(end, stop, h) {
+                return Err(format!(
+                    "the step from {} to {} goes beyond the stopTime {} of the experiment",
+                    g(now),
+                    g(end),
+                    g(stop)
+                ));
+            }
+        }
+        Ok(())
     }
 
     /// A transition that only moves the state machine (Model Exchange mode changes).
@@ -507,7 +532,7 @@ impl<M: Model> Instance<M> {
                 &format!("{function}: time {} is not finite", g(time)),
             );
         }
-        self.state.time = time;
+        self.state.clock = self.state.clock.at(time);
         self.state.dirty = true;
         Status::Ok
     }

@@ -12,6 +12,7 @@
 //! allowed in. Nothing here is specific to a model or to one standard's C types.
 
 pub mod boundary;
+pub mod clock;
 pub mod fmu_states;
 pub mod instance;
 pub mod logging;
@@ -19,6 +20,7 @@ pub mod model;
 pub mod snapshot;
 pub mod values;
 
+pub use clock::Clock;
 pub use fmu_states::Handle;
 pub use instance::{Instance, Interface, MachineState, Mask, State};
 pub use logging::{Category, LogSink, Logger, NoSink, Status};

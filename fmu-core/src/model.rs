@@ -101,7 +101,10 @@ pub trait Model: Clone + 'static {
         log: &Logger,
     ) -> Result<(), ModelError>;
 
-    /// Advances the model from `t` to `t + h` with the current inputs.
+    /// Advances the model from `t` to `t + h` with the current inputs, `t` being the
+    /// time elapsed since the experiment's start ([`crate::Clock::elapsed`]), not the
+    /// absolute time: a model integrating in it computes the same numbers whatever the
+    /// start time (add [`Experiment::start_time`] for the absolute time).
     fn do_step(
         &mut self,
         values: &mut Values,

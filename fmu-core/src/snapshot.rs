@@ -20,6 +20,7 @@ use serde::{Deserialize, Serialize};
 use model_description::Causality;
 use model_description::format_real as g;
 
+use crate::clock::Clock;
 use crate::instance::{Interface, MachineState, State, check_value};
 use crate::logging::{Logger, NoSink};
 use crate::model::{Experiment, Model};
@@ -28,7 +29,8 @@ use crate::values::{Value, Values};
 /// The first bytes of every serialized FMU state of this core.
 const MAGIC: [u8; 8] = *b"FMUCORE\0";
 /// Changes whenever the layout of [`Header`] or [`Body`] changes.
-pub const FORMAT_VERSION: u16 = 1;
+/// Version 2: the time is the start plus the exactly accumulated elapsed time ([`Clock`]).
+pub const FORMAT_VERSION: u16 = 2;
 const CHECKSUM_BYTES: usize = 4;
 
 #[derive(Serialize, Deserialize)]
@@ -45,7 +47,7 @@ struct Header {
 pub struct Body<S> {
     pub interface: Interface,
     pub machine: MachineState,
-    pub time: f64,
+    pub clock: Clock,
     pub last_successful_time: f64,
     pub experiment: Experiment,
     pub dirty: bool,
@@ -59,7 +61,7 @@ pub fn serialize<M: Model>(state: &State<M>, token: &str) -> Result<Vec<u8>, Str
     let body = Body {
         interface: state.interface,
         machine: state.machine,
-        time: state.time,
+        clock: state.clock,
         last_successful_time: state.last_successful_time,
         experiment: state.experiment,
         dirty: state.dirty,
@@ -182,7 +184,7 @@ fn restore<M: Model>(body: Body<M::Saved>) -> Result<State<M>, String> {
             .map_err(|why| format!("the parameters in the buffer are refused: {}", why.0))?;
     }
     state.machine = body.machine;
-    state.time = body.time;
+    state.clock = body.clock;
     state.last_successful_time = body.last_successful_time;
     state.experiment = body.experiment;
     state.dirty = body.dirty;
@@ -246,7 +248,8 @@ fn shown(value: Value) -> String {
 }
 
 /// The experiment and times of a body: those SetupExperiment accepts, and
-/// (Co-Simulation) a time that starts at the start time and only moves forward.
+/// (Co-Simulation) a time that starts at the start time and only moves forward (the
+/// time since the start is not negative).
 fn check_times<S>(body: &Body<S>) -> Result<(), String> {
     let e = &body.experiment;
     let bad = |what: &str, x: f64, why: &str| Err(format!("{what} {} {why}", g(x)));
@@ -258,8 +261,8 @@ fn check_times<S>(body: &Body<S>) -> Result<(), String> {
     {
         return bad("stopTime", stop, "is not a number at or after startTime");
     }
-    if !body.time.is_finite() {
-        return bad("the time", body.time, "is not a finite number");
+    if let Some(why) = body.clock.invalid() {
+        return Err(format!("the buffer holds {why}"));
     }
     if !body.last_successful_time.is_finite() {
         return bad(
@@ -272,19 +275,26 @@ fn check_times<S>(body: &Body<S>) -> Result<(), String> {
     if body.interface != Interface::CoSimulation {
         return Ok(());
     }
+    let clock = &body.clock;
+    if clock.start() != e.start_time {
+        return bad(
+            "the start of the time",
+            clock.start(),
+            &format!("is not the startTime {}", g(e.start_time)),
+        );
+    }
+    // The last successful time is the master's own t + h, which may differ from the
+    // instance's exact time by the master's rounding (it is only required finite).
     if !body.machine.is_running_or_ended() {
-        if body.time != e.start_time {
-            return bad("the time", body.time, "is not the startTime before the run");
+        if clock.elapsed() != 0.0 {
+            return bad(
+                "the time",
+                clock.now(),
+                "is not the startTime before the run",
+            );
         }
-    } else if !(e.start_time <= body.last_successful_time && body.last_successful_time <= body.time)
-    {
-        return Err(format!(
-            "the times in the buffer are out of order (startTime {}, last successful time {}, \
-             time {})",
-            g(e.start_time),
-            g(body.last_successful_time),
-            g(body.time)
-        ));
+    } else if clock.elapsed() < 0.0 {
+        return bad("the time", clock.now(), "is before the startTime");
     }
     Ok(())
 }

@@ -96,6 +96,23 @@ impl fmt::Display for SolverError {
     }
 }
 
+impl SolverError {
+    /// The same error with its time shifted by `offset` (a model integrating in the time
+    /// since a start reports the absolute time).
+    pub fn at_time_offset(self, offset: f64) -> SolverError {
+        match self {
+            SolverError::StepSizeTooSmall { t, h } => {
+                SolverError::StepSizeTooSmall { t: offset + t, h }
+            }
+            SolverError::TooManySteps { t } => SolverError::TooManySteps { t: offset + t },
+            SolverError::NonFiniteDerivative { t } => {
+                SolverError::NonFiniteDerivative { t: offset + t }
+            }
+            other => other,
+        }
+    }
+}
+
 impl std::error::Error for SolverError {}
 
 // Dormand-Prince 5(4) coefficients.

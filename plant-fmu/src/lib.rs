@@ -228,22 +228,23 @@ pub struct Plant {
     solver: DormandPrince<4>,
     /// Friction, amplifier limit, encoders and noise, frozen with the parameters.
     realism: Realism,
-    /// Start time of the run and the time reached (the noise grid is counted from the start).
+    /// The experiment's start time (for messages) and the time elapsed since, reached
+    /// by the last step: the model integrates in the elapsed time, as does the noise grid.
     start_time: f64,
-    time: f64,
+    elapsed: f64,
     initialized: bool,
 }
 
 /// What an FMU state keeps of the plant: the continuous state, the solver's
 /// next step size, whether the run has started, its start time and the time
-/// reached (the rest follows from the values).
+/// elapsed since (the rest follows from the values).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct SavedPlant {
     x: [f64; 4],
     h_next: f64,
     initialized: bool,
     start_time: f64,
-    time: f64,
+    elapsed: f64,
 }
 
 impl Model for Plant {
@@ -258,7 +259,7 @@ impl Model for Plant {
             solver: DormandPrince::new(DEFAULT_TOLERANCE, DEFAULT_TOLERANCE),
             realism: Realism::from_values(values).unwrap_or(Realism::IDEAL),
             start_time: 0.0,
-            time: 0.0,
+            elapsed: 0.0,
             initialized: false,
         }
     }
@@ -293,7 +294,7 @@ impl Model for Plant {
         v.set_real(Var::tau1, p.motor_torque(self.x[2], u));
         v.set_real(Var::energy, p.energy(&self.x));
         v.set_real(Var::u_applied, u);
-        let sample = self.realism.noise_index(self.time, self.start_time);
+        let sample = self.realism.noise_index(self.elapsed);
         v.set_real(Var::theta1_meas, self.realism.measure(self.x[0], 0, sample));
         v.set_real(Var::theta2_meas, self.realism.measure(self.x[1], 1, sample));
         let dx = self.rhs(u, v.real(Var::tau_dist))(&self.x);
@@ -312,7 +313,7 @@ impl Model for Plant {
     ) -> Result<(), ModelError> {
         self.start_run(v)?;
         self.start_time = experiment.start_time;
-        self.time = experiment.start_time;
+        self.elapsed = 0.0;
         self.write_linearization(v);
         self.check_finite_at_start(v)?;
         log.event(&format!(
@@ -331,6 +332,9 @@ impl Model for Plant {
         Ok(())
     }
 
+    /// `t` is the time since the start: the plant is autonomous, and integrating
+    /// from `t` rather than the absolute time keeps the solver's steps (and so the
+    /// trajectory) the same at every start time.
     fn do_step(&mut self, v: &mut Values, t: f64, h: f64, _log: &Logger) -> Result<(), StepError> {
         let u = self.realism.applied_voltage(v.real(Var::u));
         let mut x = self.x;
@@ -339,13 +343,14 @@ impl Model for Plant {
         match result {
             Ok(_) => {
                 self.x = x;
-                self.time = t + h;
+                self.elapsed = t + h;
                 Ok(())
             }
             // The state stays that of the step's start, which the glue reports
             // as the last successful time.
             Err(e) => Err(StepError::Discard(format!(
-                "{e}; the state is kept at the start of the step"
+                "{}; the state is kept at the start of the step",
+                e.at_time_offset(self.start_time)
             ))),
         }
     }
@@ -381,7 +386,7 @@ impl Model for Plant {
             h_next: self.solver.h_next(),
             initialized: self.initialized,
             start_time: self.start_time,
-            time: self.time,
+            elapsed: self.elapsed,
         }
     }
 
@@ -395,12 +400,12 @@ impl Model for Plant {
         if !(x.iter().all(|x| x.is_finite()) && h_next.is_finite() && h_next >= 0.0) {
             return Err("non-finite state".into());
         }
-        let (start_time, time) = (saved.start_time, saved.time);
-        if !(start_time.is_finite() && time.is_finite() && time >= start_time) {
-            return Err("invalid start time or time".into());
+        let (start_time, elapsed) = (saved.start_time, saved.elapsed);
+        if !(start_time.is_finite() && elapsed.is_finite() && elapsed >= 0.0) {
+            return Err("invalid start time or elapsed time".into());
         }
         self.start_time = start_time;
-        self.time = time;
+        self.elapsed = elapsed;
         if saved.initialized {
             self.start_run(values)?;
         }

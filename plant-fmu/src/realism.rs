@@ -7,7 +7,8 @@
 //!
 //! The noise of encoder `i` is a sequence of independent normal samples
 //! `n_i[k] ~ N(0, noise_std_i^2)` held on the grid `[t0 + k T, t0 + (k+1) T)`,
-//! `T = noise_period`, whatever the communication step. Sample `k` is a pure function of
+//! `T = noise_period`, whatever the communication step and the start time `t0` (the grid is
+//! counted in the time elapsed since the start). Sample `k` is a pure function of
 //! `(noise_seed, i, k)`: a SplitMix64 hash of the triple gives two uniforms, and
 //! Box-Muller (cosine branch) the normal value. Being counter-based rather than
 //! sequential, the generator's whole state is the grid index, which follows from the
@@ -115,9 +116,10 @@ impl Realism {
         if u.abs() <= self.u_sat { 1.0 } else { 0.0 }
     }
 
-    /// The index of the noise sample in force at `time` of a run started at `start_time`.
-    pub fn noise_index(&self, time: f64, start_time: f64) -> u64 {
-        let periods = (time - start_time) / self.noise_period + GRID_SLACK;
+    /// The index of the noise sample in force at the time `elapsed` since the start
+    /// of the run (not the absolute time, whose rounding would move the grid).
+    pub fn noise_index(&self, elapsed: f64) -> u64 {
+        let periods = elapsed / self.noise_period + GRID_SLACK;
         if periods > 0.0 { periods as u64 } else { 0 }
     }
 
@@ -204,9 +206,9 @@ mod tests {
         };
         // 0.003 reached as a sum of 0.001 steps is 0.0030000000000000005 or just below.
         let t = (0..3).fold(0.0, |t, _| t + 1e-3);
-        assert_eq!(r.noise_index(t, 0.0), 3);
-        assert_eq!(r.noise_index(0.0029999, 0.0), 2);
-        assert_eq!(r.noise_index(0.0, 0.0), 0);
-        assert_eq!(r.noise_index(10.5, 10.0), 500);
+        assert_eq!(r.noise_index(t), 3);
+        assert_eq!(r.noise_index(0.0029999), 2);
+        assert_eq!(r.noise_index(0.0), 0);
+        assert_eq!(r.noise_index(0.5), 500);
     }
 }
