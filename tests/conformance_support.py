@@ -464,7 +464,7 @@ ME_STATES = ("instantiated", "initializationMode", "eventMode", "continuousTimeM
 
 # A serialized FMU state (fmu-core/src/snapshot.rs) is postcard-encoded serde data:
 # header (magic, format version, instantiation token), body (interface, machine state,
-# time, ...), then the CRC-32 of everything before it. postcard writes an enum variant as
+# clock = start, elapsed as two f64, last successful time, ...), then the CRC-32 of everything before it. postcard writes an enum variant as
 # the varint of its index, integers as varints, f64 as 8 little-endian bytes, a string or
 # sequence as a varint length and its elements. These are the variant indices of the
 # core's MachineState, in declaration order.
@@ -479,7 +479,7 @@ MACHINE_CODES = {
     "continuousTimeMode": 7,
 }
 MAGIC = b"FMUCORE\0"
-FORMAT_VERSION = 1
+FORMAT_VERSION = 2
 
 
 class CraftingUnsupported(Exception):
@@ -516,7 +516,8 @@ def with_checksum(content: bytes) -> bytes:
 
 def parse_serialized(data: bytes) -> dict:
     """Offsets of the fields a test patches in a serialized state, checking its layout:
-    token_len_at, machine_at, time_at, values_len_at, content_end."""
+    token_len_at, machine_at, time_at (the clock's start time, then the elapsed time as two
+    f64), last_successful_time_at, values_len_at, content_end."""
     if len(data) < 16 or data[:8] != MAGIC:
         raise CraftingUnsupported("unknown magic")
     if struct.unpack_from("<I", data, len(data) - 4)[0] != zlib.crc32(data[:-4]):
@@ -529,14 +530,15 @@ def parse_serialized(data: bytes) -> dict:
     at += token_len
     _interface, machine_at = varint(data, at)
     _machine, time_at = varint(data, machine_at)
-    at = time_at + 16  # time, last successful time
+    last_successful_time_at = time_at + 24  # after the clock: start, elapsed hi and lo
+    at = last_successful_time_at + 8
     for _ in ("tolerance",):
         at += 1 + 8 * data[at]  # Option<f64>: tag, then the value if Some
     at += 8  # start time
     at += 1 + 8 * data[at]  # stop time
     at += 2  # dirty, terminated
     return {"token_len_at": token_len_at, "machine_at": machine_at, "time_at": time_at,
-            "values_len_at": at, "content_end": len(data) - 4}
+            "last_successful_time_at": last_successful_time_at, "values_len_at": at, "content_end": len(data) - 4}
 
 
 def patch_bytes(data: bytes, at: int, new: bytes, old_len: int | None = None) -> bytes:

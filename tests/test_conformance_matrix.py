@@ -829,7 +829,10 @@ def bad_buffers(valid: bytes, other_model: bytes):
     for code in (8, 9, 127, 128, 2**32, 2**64 - 1):
         out.append((f"machine code {code} (checksum fixed)", cs.patch_machine(valid, code)))
     for value in (math.nan, math.inf, -math.inf):
-        out.append((f"time = {value} (checksum fixed)", cs.patch_f64(valid, layout["time_at"], value)))
+        for word, name in enumerate(("start time", "elapsed time", "elapsed time low part")):
+            out.append((f"{name} = {value} (checksum fixed)", cs.patch_f64(valid, layout["time_at"] + 8 * word, value)))
+        out.append((f"last successful time = {value} (checksum fixed)",
+                    cs.patch_f64(valid, layout["last_successful_time_at"], value)))
     return out
 
 
@@ -933,8 +936,8 @@ def check_cross_interface_state(direction):
     if status == ERROR:
         return
     if target_type == CO_SIMULATION:
-        # a Co-Simulation instance must still step, from the restored time (word 1)
-        (t,) = struct.unpack_from("<d", data, cs.parse_serialized(data)["time_at"])
+        # a Co-Simulation instance must still step, from the restored time
+        (t,) = struct.unpack_from("<d", data, cs.parse_serialized(data)["last_successful_time_at"])
         assert target.call("fmi2DoStep", t, 1e-3, 1) == OK, (
             f"CS instance left in a Model Exchange state: {target.log.messages[-1:]}")
     else:

@@ -91,7 +91,9 @@ impl Clock {
     /// arithmetic (`t += h`, `t = start + n * h`) cannot avoid. Not a fraction
     /// of the absolute time: at 1e6 s that would be a whole step of 1 ms.
     pub fn slack(t: f64, reference: f64, h: f64) -> f64 {
-        SAME_POINT * h + 4.0 * f64::EPSILON * t.abs().max(reference.abs())
+        // EPSILON |t| is one to two ulps of t; a master's t = start + n h is within
+        // 1.5 ulps of the instance's time.
+        SAME_POINT * h + 2.0 * f64::EPSILON * t.abs().max(reference.abs())
     }
 
     /// Why the clock in an FMU state cannot be one a run produced, if it cannot.
@@ -170,7 +172,9 @@ mod tests {
         // 0.9 ms off at 1e6 s with 1 ms steps is far beyond the slack; ulps are not
         let slack = Clock::slack(1e6 + 0.9e-3, 1e6, 1e-3);
         assert!(slack < 2e-9, "{slack}");
-        assert!(Clock::slack(1e9, 1e9, 1e-3) > 4.0 * 1.2e-7);
+        let ulp_of_1e9 = 2f64.powi(-23);
+        assert!(Clock::slack(1e9, 1e9, 1e-3) >= 2.0 * ulp_of_1e9);
+        assert!(Clock::slack(1e12, 1e12, 1e-3) < 0.5e-3);
     }
 
     #[test]
