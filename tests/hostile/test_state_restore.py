@@ -21,7 +21,7 @@ from conformance_support import CO_SIMULATION, ERROR, OK
 
 
 def start_time_at(data: bytes) -> int:
-    at = cs.parse_serialized(data)["time_at"] + 16  # after time and last successful time
+    at = cs.parse_serialized(data)["last_successful_time_at"] + 8  # after the clock and it
     return at + 1 + 8 * data[at]  # after the tolerance, an Option<f64>
 
 
