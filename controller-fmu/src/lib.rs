@@ -1051,12 +1051,16 @@ mod tests {
                 "startTime NaN",
                 Box::new(|b| b.experiment.start_time = f64::NAN),
             ),
-            ("the time NaN", Box::new(|b| b.time = f64::NAN)),
+            (
+                "a time that is not a finite number",
+                Box::new(|b| b.clock = fmu_core::Clock::starting_at(f64::NAN)),
+            ),
             (
                 "state machine is in Instantiated",
                 Box::new(|b| {
                     b.machine = MachineState::Instantiated;
-                    (b.time, b.last_successful_time) = (0.0, 0.0);
+                    b.clock = fmu_core::Clock::starting_at(0.0);
+                    b.last_successful_time = 0.0;
                 }),
             ),
         ];

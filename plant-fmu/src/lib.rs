@@ -663,7 +663,7 @@ mod tests {
         use fmu_core::snapshot::Body;
         use fmu_core::{MachineState, Value};
         type Forge = Box<dyn FnOnce(&mut Body<SavedPlant>)>;
-        let running: [(&str, Forge); 7] = [
+        let running: [(&str, Forge); 8] = [
             (
                 "invalid value of m2 in the buffer",
                 Box::new(|b| b.values.set_real(Var::m2, -1.0)),
@@ -681,7 +681,14 @@ mod tests {
                 "stopTime -1",
                 Box::new(|b| b.experiment.stop_time = Some(-1.0)),
             ),
-            ("out of order", Box::new(|b| b.last_successful_time = 1.0)),
+            (
+                "the last successful time NaN is not a finite number",
+                Box::new(|b| b.last_successful_time = f64::NAN),
+            ),
+            (
+                "the time -1 is before the startTime",
+                Box::new(|b| b.clock = fmu_core::Clock::starting_at(0.0).at(-1.0)),
+            ),
             (
                 "in the buffer, but the model computes",
                 Box::new(|b| {
