@@ -9,6 +9,7 @@
 //! `start_time = 1`, bit for bit.
 
 use fmu_core::{Experiment, Logger, Model, ModelError, StepError, Values};
+use model_description::format_real as g;
 use model_description::{
     Capabilities,
     Causality::{Output, Parameter},
@@ -163,20 +164,20 @@ impl Profile {
         if p.period.is_nan() || p.period <= 0.0 {
             return Err(format!(
                 "parameter period = {} is invalid: must be positive",
-                p.period
+                g(p.period)
             ));
         }
         if p.transition_time.is_nan() || p.transition_time <= 0.0 {
             return Err(format!(
                 "parameter transition_time = {} is invalid: must be positive",
-                p.transition_time
+                g(p.transition_time)
             ));
         }
         if shape == Shape::Smooth && p.transition_time > 0.5 * p.period {
             return Err(format!(
                 "parameter transition_time = {} is invalid: must be at most period / 2 = {}",
-                p.transition_time,
-                0.5 * p.period
+                g(p.transition_time),
+                g(0.5 * p.period)
             ));
         }
         Ok(p)

@@ -26,7 +26,7 @@ use nalgebra::{Complex, DMatrix, SMatrix};
 use state_feedback as sf;
 
 use crate::Var;
-use crate::design::{Design, DesignInput, Method};
+use crate::design::{Design, DesignInput, Method, g};
 
 const fn unit(name: &'static str, kg: i8, m: i8, s: i8, a: i8, rad: i8) -> Unit {
     Unit {
@@ -207,7 +207,8 @@ impl Estimator {
                 ] {
                     if value <= 0.0 {
                         return Err(format!(
-                            "parameter {name} = {value} is invalid: a noise variance must be positive"
+                            "parameter {name} = {} is invalid: a noise variance must be positive",
+                            g(value)
                         ));
                     }
                 }

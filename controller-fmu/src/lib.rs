@@ -674,7 +674,8 @@ impl Model for Controller {
         let u_max = v.real(Var::u_max);
         if u_max.is_nan() || u_max <= 0.0 {
             return Err(ModelError(format!(
-                "parameter u_max = {u_max} is invalid: must be positive (INF for no limit)"
+                "parameter u_max = {} is invalid: must be positive (INF for no limit)",
+                g(u_max)
             )));
         }
         let swing_up = swing_up_strategy(v)?;

@@ -23,6 +23,8 @@ use std::f64::consts::{PI, TAU};
 
 use pendulum::Params;
 
+use crate::design::g;
+
 /// Which law produces u.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Mode {
@@ -154,7 +156,8 @@ impl SwingUp {
         for (name, value) in positive {
             if value.is_nan() || value <= 0.0 {
                 return Err(format!(
-                    "parameter {name} = {value} is invalid: must be positive"
+                    "parameter {name} = {} is invalid: must be positive",
+                    g(value)
                 ));
             }
         }
@@ -164,25 +167,28 @@ impl SwingUp {
         ] {
             if value.is_nan() || value < 0.0 {
                 return Err(format!(
-                    "parameter {name} = {value} is invalid: must be >= 0"
+                    "parameter {name} = {} is invalid: must be >= 0",
+                    g(value)
                 ));
             }
         }
         if self.catch_angle >= PI {
             return Err(format!(
                 "parameter catch_angle = {} is invalid: must be below pi",
-                self.catch_angle
+                g(self.catch_angle)
             ));
         }
         if !(self.release_angle >= self.catch_angle && self.release_angle < PI) {
             return Err(format!(
                 "parameter release_angle = {} is invalid: must be at least catch_angle = {} and below pi",
-                self.release_angle, self.catch_angle
+                g(self.release_angle),
+                g(self.catch_angle)
             ));
         }
         if !u_max.is_finite() {
             return Err(format!(
-                "parameter u_max = {u_max} is invalid: strategy swing_up needs a finite voltage limit"
+                "parameter u_max = {} is invalid: strategy swing_up needs a finite voltage limit",
+                g(u_max)
             ));
         }
         Ok(())

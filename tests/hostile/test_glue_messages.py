@@ -10,6 +10,7 @@ from ctypes import byref, c_char_p, c_void_p
 import pytest
 
 import conformance_support as cs
+import controller_helpers as ch
 import fmi3_support as f3
 from conformance_support import CO_SIMULATION, ERROR, WARNING
 
@@ -196,4 +197,23 @@ def test_a_refused_value_is_printed_short(child):
     status, messages = child(plant_refusal, "Rm", -1e-300)
     assert status == ERROR
     assert any("-1e-300" in m for m in messages), messages
+    assert not any("00000000" in m for m in messages), messages
+
+
+def controller_refusal(params):
+    c = ch.Controller(logging_on=False)
+    try:
+        c.setup()
+        c.set(**params)
+        status = c.exit_init()
+        return status, [m[2] for m in c.messages if m[0] == ERROR]
+    finally:
+        c.free()
+
+
+def test_a_refused_parameter_of_the_controller_is_printed_short(child):
+    status, messages = child(controller_refusal,
+                             {"strategy": 1, "u_max": 10.0, "swing_accel_max": -1e-300})
+    assert status == ERROR
+    assert any("swing_accel_max = -1e-300 is invalid" in m for m in messages), messages
     assert not any("00000000" in m for m in messages), messages
