@@ -24,11 +24,11 @@ import tempfile
 import textwrap
 import time
 import zipfile
-from ctypes import byref
 from pathlib import Path
 
 import numpy as np
 
+import fmpy_logger_proxy
 import reference
 
 import fmpy
@@ -38,7 +38,6 @@ from fmpy.fmi2 import (  # noqa: F401 (the status codes are re-exported for the 
     fmi2CallbackAllocateMemoryTYPE,
     fmi2CallbackFreeMemoryTYPE,
     fmi2CallbackFunctions,
-    fmi2CallbackLoggerTYPE,
     fmi2Error,
     fmi2OK,
     fmi2Warning,
@@ -184,14 +183,11 @@ class Controller:
             )
 
         cb = fmi2CallbackFunctions()
-        cb.logger = fmi2CallbackLoggerTYPE(log)
         cb.allocateMemory = fmi2CallbackAllocateMemoryTYPE(fmpy.calloc)
         cb.freeMemory = fmi2CallbackFreeMemoryTYPE(fmpy.free)
-        # fmpy's native proxy formats the printf-style message before calling Python.
-        from fmpy.logging import addLoggerProxy
-
-        addLoggerProxy(byref(cb))
-        self._log = log  # keep the Python callable alive
+        # fmpy's native proxy formats the printf-style message before calling Python; its
+        # one process-wide logger is fmpy_logger_proxy's dispatcher, which routes to `log`.
+        self._log_key = fmpy_logger_proxy.route(cb, log)
         self._callbacks = cb
         self.fmu = FMU2Slave(
             guid=md.guid,
@@ -282,6 +278,7 @@ class Controller:
             except FMICallException:
                 pass
             self.fmu.freeInstance()
+            fmpy_logger_proxy.release(self._log_key)
 
     def __enter__(self):
         return self

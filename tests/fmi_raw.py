@@ -22,7 +22,8 @@ import numpy as np
 from fmpy import read_model_description
 from fmpy.fmi1 import FMICallException
 from fmpy.fmi2 import FMU2Slave, fmi2CallbackFunctions, fmi2CallbackLoggerTYPE
-from fmpy.logging import addLoggerProxy
+
+import fmpy_logger_proxy
 
 OK, WARNING, DISCARD, ERROR, FATAL = range(5)
 # fmi2StatusKind
@@ -59,10 +60,13 @@ class LogRecorder:
     def __init__(self, printf=False):
         self.messages = []
         self.callbacks = fmi2CallbackFunctions()
-        self.callbacks.logger = fmi2CallbackLoggerTYPE(self._log)
         # memory functions stay NULL: the FMU declares canNotUseMemoryManagementFunctions
         if printf:
-            addLoggerProxy(byref(self.callbacks))
+            # Through the proxy's one process-wide logger (see fmpy_logger_proxy); the
+            # recorder stays routed for the process (a few tests use it).
+            fmpy_logger_proxy.route(self.callbacks, self._log)
+        else:
+            self.callbacks.logger = fmi2CallbackLoggerTYPE(self._log)
 
     def _log(self, env, instance, status, category, message):
         self.messages.append(
