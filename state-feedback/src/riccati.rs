@@ -353,37 +353,41 @@ fn hamiltonian(p: &Problem) -> DMatrix<f64> {
 }
 
 fn care_solve(p: &Problem, h: &DMatrix<f64>) -> Result<RiccatiSolution, DesignError> {
-    let n = p.n;
     let s = matrix_sign(h)?;
-    let mut x = graph_of_stable_subspace(&s, n)?;
+    refine(p, graph_of_stable_subspace(&s, p.n)?)
+}
 
-    let (mut res, mut rel, mut k) = care_residual(p, &x);
-    if n <= KRONECKER_MAX_N {
+/// Newton steps from a computed X of either equation (Kleinman in continuous time, Hewer
+/// in discrete time, each in correction form: `F' D + D F = -Res(X)`, `D - F' D F = Res(X)`
+/// with `F = A - B K(X)`), up to [`NEWTON_STEPS`] while they shrink the residual; then the
+/// optimality check, and the checked solution.
+fn refine(p: &Problem, mut x: DMatrix<f64>) -> Result<RiccatiSolution, DesignError> {
+    let (mut res, mut rel, mut k) = residual(p, &x)?;
+    if p.n <= KRONECKER_MAX_N {
         for _ in 0..NEWTON_STEPS {
             if rel <= EPS {
                 break;
             }
-            // Kleinman step in correction form: F' D + D F = -Res(X), F = A - B K(X).
-            let f = &p.a - &p.b * &k;
-            let Ok(d) = solve_lyapunov(&f, &(-&res)) else {
+            let Ok(d) = newton_correction(p, &k, &res) else {
                 break;
             };
             let x_new = symmetrized(&(&x + d));
-            let (res_new, rel_new, k_new) = care_residual(p, &x_new);
+            let Ok((res_new, rel_new, k_new)) = residual(p, &x_new) else {
+                break;
+            };
             if rel_new.is_nan() || rel_new >= rel {
                 break;
             }
             (x, res, rel, k) = (x_new, res_new, rel_new, k_new);
         }
-        // Optimality: a Kleinman step (the gain of the cost of A - B K) leaves an optimal K
+        // Optimality: a Newton step (the gain of the cost of A - B K) leaves an optimal K
         // unchanged. Where it does not, the iteration stopped short (a mode barely moved by
         // a tiny weight converges slowly) and the Newton steps finish the job.
         let mut previous_change = f64::INFINITY;
         for _ in 0..=POLISH_STEPS {
-            let f = &p.a - &p.b * &k;
-            let d = solve_lyapunov(&f, &(-&res))?;
+            let d = newton_correction(p, &k, &res)?;
             let x_new = symmetrized(&(&x + d));
-            let (res_new, rel_new, k_new) = care_residual(p, &x_new);
+            let (res_new, rel_new, k_new) = residual(p, &x_new)?;
             let change = gain_change(&k, &k_new);
             // Converged, or down to the rounding noise of the step (no longer contracting).
             if change <= OPTIMAL_GAIN_CHANGE || change >= previous_change {
@@ -395,8 +399,20 @@ fn care_solve(p: &Problem, h: &DMatrix<f64>) -> Result<RiccatiSolution, DesignEr
             previous_change = change;
             (x, res, rel, k) = (x_new, res_new, rel_new, k_new);
         }
-        let d = solve_lyapunov(&(&p.a - &p.b * &k), &(-&res))?;
-        check_optimal(&k, &care_residual(p, &symmetrized(&(&x + d))).2)?;
+    }
+    optimal(p, x, (res, rel, k))
+}
+
+/// The checked solution X (with its residual, relative residual and gain), refused if one
+/// more Newton step would still change its gain ([`check_optimal`]).
+fn optimal(
+    p: &Problem,
+    x: DMatrix<f64>,
+    (res, rel, k): (DMatrix<f64>, f64, DMatrix<f64>),
+) -> Result<RiccatiSolution, DesignError> {
+    if p.n <= KRONECKER_MAX_N {
+        let d = newton_correction(p, &k, &res)?;
+        check_optimal(&k, &residual(p, &symmetrized(&(&x + d)))?.2)?;
     }
     p.finish(x, k, rel)
 }
@@ -563,50 +579,7 @@ pub fn dare(
 }
 
 fn dare_solve(p: &Problem) -> Result<RiccatiSolution, DesignError> {
-    let n = p.n;
-    let mut x = doubling(p)?;
-    let (mut res, mut rel, mut k) = dare_residual(p, &x)?;
-    if n <= KRONECKER_MAX_N {
-        for _ in 0..NEWTON_STEPS {
-            if rel <= EPS {
-                break;
-            }
-            // Hewer step in correction form: D - F' D F = Res(X), F = A - B K(X).
-            let f = &p.a - &p.b * &k;
-            let Ok(d) = solve_stein(&f, &res) else {
-                break;
-            };
-            let x_new = symmetrized(&(&x + d));
-            let Ok((res_new, rel_new, k_new)) = dare_residual(p, &x_new) else {
-                break;
-            };
-            if rel_new.is_nan() || rel_new >= rel {
-                break;
-            }
-            (x, res, rel, k) = (x_new, res_new, rel_new, k_new);
-        }
-        // Optimality, as in care, with Hewer steps.
-        let mut previous_change = f64::INFINITY;
-        for _ in 0..=POLISH_STEPS {
-            let f = &p.a - &p.b * &k;
-            let d = solve_stein(&f, &res)?;
-            let x_new = symmetrized(&(&x + d));
-            let (res_new, rel_new, k_new) = dare_residual(p, &x_new)?;
-            let change = gain_change(&k, &k_new);
-            // Converged, or down to the rounding noise of the step (no longer contracting).
-            if change <= OPTIMAL_GAIN_CHANGE || change >= previous_change {
-                break;
-            }
-            if !rel_new.is_finite() || change.is_nan() {
-                return Err(DesignError::NotOptimal { change });
-            }
-            previous_change = change;
-            (x, res, rel, k) = (x_new, res_new, rel_new, k_new);
-        }
-        let d = solve_stein(&(&p.a - &p.b * &k), &res)?;
-        check_optimal(&k, &dare_residual(p, &symmetrized(&(&x + d)))?.2)?;
-    }
-    p.finish(x, k, rel)
+    refine(p, doubling(p)?)
 }
 
 /// `Res(X) = A'XA - A'XB (R + B'XB)^-1 B'XA + Q - X`, its relative size and K(X).
@@ -761,20 +734,22 @@ fn from_a_neighbour(p: &Problem) -> Result<RiccatiSolution, DesignError> {
     while j != 0 {
         j += step;
         let stage = if j == 0 { None } else { Some(with_r_times(j)?) };
-        let stage = stage.as_ref().unwrap_or(p);
-        x = newton_in_gain_form(stage, k)?;
-        k = residual(stage, &x)?.2;
+        (x, k) = newton_in_gain_form(stage.as_ref().unwrap_or(p), k)?;
     }
-    let (res, rel, k) = residual(p, &x)?;
-    let d = newton_correction(p, &k, &res)?;
-    check_optimal(&k, &residual(p, &symmetrized(&(&x + d)))?.2)?;
-    p.finish(x, k, rel)
+    // Not `refine`: its correction-form steps would move a converged gain along the flat
+    // directions of the cost (Ts = 2 s), away from the cheap-control limit.
+    let residual = residual(p, &x)?;
+    optimal(p, x, residual)
 }
 
 /// Newton's method from a stabilizing gain K: X of the cost of `u = -K x`, from
 /// `F'X + XF = -(Q + K'RK)` (continuous) or `X - F'XF = Q + K'RK` (discrete) with
-/// `F = A - B K`, then the gain of that X, until the gain no longer changes.
-fn newton_in_gain_form(p: &Problem, k0: DMatrix<f64>) -> Result<DMatrix<f64>, DesignError> {
+/// `F = A - B K`, then the gain of that X, until the gain no longer changes; returns X and
+/// its gain.
+fn newton_in_gain_form(
+    p: &Problem,
+    k0: DMatrix<f64>,
+) -> Result<(DMatrix<f64>, DMatrix<f64>), DesignError> {
     let mut k = k0;
     let mut previous = f64::INFINITY;
     for _ in 0..MAX_ITER {
@@ -792,7 +767,7 @@ fn newton_in_gain_form(p: &Problem, k0: DMatrix<f64>) -> Result<DMatrix<f64>, De
         }
         // Converged, or down to the rounding noise of the step (no longer contracting).
         if change <= OPTIMAL_GAIN_CHANGE || (change < 1e-8 && change >= previous) {
-            return Ok(x);
+            return Ok((x, k_new));
         }
         previous = change;
         k = k_new;
