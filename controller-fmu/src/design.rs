@@ -14,6 +14,8 @@ pub enum Method {
     Lqr = 2,
     Dlqr = 3,
     Manual = 4,
+    /// Model predictive control: the DLQR of the prediction period is its unconstrained law.
+    Mpc = 5,
 }
 
 impl Method {
@@ -23,6 +25,7 @@ impl Method {
             Method::Lqr,
             Method::Dlqr,
             Method::Manual,
+            Method::Mpc,
         ]
         .into_iter()
         .find(|m| *m as i32 == value)
@@ -40,6 +43,27 @@ pub struct DesignInput {
     pub sample_period: f64,
     pub plant: Params,
     pub manual_k: [f64; 4],
+    /// design = mpc: controller samples per prediction step (the prediction period is
+    /// `mpc_block * sample_period`).
+    pub mpc_block: i32,
+}
+
+impl DesignInput {
+    /// The period of the sampled model the gain is designed on: the sample period, or for
+    /// MPC the prediction period.
+    pub fn model_period(&self) -> Result<f64, String> {
+        if self.method != Method::Mpc {
+            return Ok(self.sample_period);
+        }
+        if self.mpc_block < 1 {
+            return Err(format!(
+                "parameter mpc_block = {} is invalid: the prediction step is a whole number \
+                 >= 1 of sample periods",
+                self.mpc_block
+            ));
+        }
+        Ok(self.sample_period * f64::from(self.mpc_block))
+    }
 }
 
 /// The result: the gain in use and what it does.
@@ -147,18 +171,29 @@ pub fn design(input: &DesignInput) -> Result<Design, String> {
     };
     let weights = format!("q1..q4 = {}, r = {}", g_list(&input.q), g(input.r));
     let lqr_failure = |e: sf::DesignError| lqr_message(&e, input, &weights);
+    // The period of the sampled model (for MPC the prediction period, checked below).
+    let tp = input.model_period().unwrap_or(ts);
+    let period = if input.method == Method::Mpc && input.mpc_block > 1 {
+        format!(
+            "parameters sample_period = {} and mpc_block = {} (prediction period {})",
+            g(ts),
+            input.mpc_block,
+            g(tp)
+        )
+    } else {
+        format!("parameter sample_period = {}", g(ts))
+    };
     let dlqr_failure = |e: sf::DesignError| match e {
         // The continuous plant is controllable (checked above): the sampling lost it.
         sf::DesignError::NotStabilizable { .. } => {
             // A plant parameter whose nominal value alone makes the sampled design solvable is
             // the cause (J1 = 1e300: the arm does not move at any period), not the period.
-            let found = suspects(&input.plant, |p| dlqr_solvable(p, ts, &q, &r));
+            let found = suspects(&input.plant, |p| dlqr_solvable(p, tp, &q, &r));
             if found.is_empty() {
                 format!(
-                    "DLQR design with {weights}: parameter sample_period = {} makes the sampled \
-                     plant (Ad, Bd) lose the controllability of the continuous one ({e}); {}",
-                    g(ts),
-                    if ts < 1e-6 {
+                    "DLQR design with {weights}: {period} makes the sampled plant (Ad, Bd) lose \
+                     the controllability of the continuous one ({e}); {}",
+                    if tp < 1e-6 {
                         "the period is so short that Ad = exp(A Ts) rounds to I: choose a longer one"
                     } else {
                         "the period is too long for the plant's fastest mode: choose a shorter one"
@@ -166,11 +201,11 @@ pub fn design(input: &DesignInput) -> Result<Design, String> {
                 )
             } else {
                 format!(
-                    "DLQR design with {weights}: {} the sampled plant (Ad, Bd) at sample_period = \
-                     {} impossible to stabilize with u ({e}); choose values of a physically \
+                    "DLQR design with {weights}: {} the sampled plant (Ad, Bd) at period {} \
+                     impossible to stabilize with u ({e}); choose values of a physically \
                      meaningful size",
                     blame(&found),
-                    g(ts)
+                    g(tp)
                 )
             }
         }
@@ -190,10 +225,10 @@ pub fn design(input: &DesignInput) -> Result<Design, String> {
             let s = sf::care(&a, &b, &q, &r).map_err(lqr_failure)?;
             [s.k[(0, 0)], s.k[(0, 1)], s.k[(0, 2)], s.k[(0, 3)]]
         }
-        Method::Dlqr => {
+        Method::Dlqr | Method::Mpc => {
             check_weights()?;
-            let (ad, bd) = sf::c2d_zoh(&a, &b, ts)
-                .map_err(|e| format!("parameter sample_period = {}: {e}", g(ts)))?;
+            let tp = input.model_period()?;
+            let (ad, bd) = sf::c2d_zoh(&a, &b, tp).map_err(|e| format!("{period}: {e}"))?;
             let s = sf::dare(&ad, &bd, &q, &r).map_err(dlqr_failure)?;
             [s.k[(0, 0)], s.k[(0, 1)], s.k[(0, 2)], s.k[(0, 3)]]
         }
@@ -233,7 +268,7 @@ fn closed_loop(
     ts: f64,
 ) -> Result<(Vec<Complex<f64>>, f64), String> {
     let k = DMatrix::from_row_slice(1, 4, k);
-    if method != Method::Dlqr {
+    if !matches!(method, Method::Dlqr | Method::Mpc) {
         let s = sf::closed_loop_spectrum(a, b, &k).map_err(|e| e.to_string())?;
         let worst = s.worst_relative_sensitivity();
         return Ok((s.poles, worst));
@@ -371,6 +406,7 @@ mod tests {
             sample_period: 1e-3,
             plant: Params::PAPER,
             manual_k: [0.0; 4],
+            mpc_block: 1,
         }
     }
 

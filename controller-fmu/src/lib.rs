@@ -9,6 +9,7 @@
 
 pub mod design;
 pub mod estimator;
+pub mod mpc;
 pub mod swing_up;
 
 use design::{Design, DesignInput, Method, g, g_list};
@@ -24,9 +25,11 @@ use model_description::{
     Variable, declare_variables,
     units::*,
 };
+use mpc::{QP_STATUS, SampleMove};
 use nalgebra::Complex;
 use pendulum::Params;
 use pendulum_variables::{self as physics, ParamRefs};
+use predictive_control::Mpc;
 use serde::{Deserialize, Serialize};
 use swing_up::{Mode, SwingUp, wrap_angle};
 
@@ -53,6 +56,11 @@ pub const DESIGN_METHOD: EnumType = EnumType {
             name: "manual",
             value: Method::Manual as i32,
             description: "use manual_K1..manual_K4",
+        },
+        EnumItem {
+            name: "mpc",
+            value: Method::Mpc as i32,
+            description: "model predictive control: a QP over horizon steps at every sample, |u| <= u_max, soft |theta1 - theta1_ref| <= theta1_max",
         },
     ],
 };
@@ -127,7 +135,7 @@ declare_variables! {
     theta1_ref = state_input(&ANGLE).describe("arm angle set-point");
     u = Variable::real(&VOLTAGE, Output, Discrete)
         .depends_on(&["theta1", "theta2", "omega1", "omega2", "theta1_ref"])
-        .describe("motor voltage -K (x - x_ref), limited to +-u_max, held between samples");
+        .describe("motor voltage -K (x - x_ref) (design = mpc: the MPC's first move), limited to +-u_max, held between samples");
     effort = Variable::real(&VOLTAGE_SQUARED_TIME, Output, Continuous)
         .describe("integral of u^2 dt since the start");
     cost = Variable::real(&DIMENSIONLESS, Output, Continuous)
@@ -251,6 +259,26 @@ declare_variables! {
     // The complete rigid-body model (appended, so the older value references stay).
     J2_long = physics::J2_LONG.design_variable();
     J2_cross = physics::J2_CROSS.design_variable();
+    // Model predictive control, design = mpc (appended).
+    horizon = Variable::integer(Parameter, Fixed).start_integer(20)
+        .describe("MPC: prediction steps N of the horizon (1 to 1000)");
+    mpc_block = Variable::integer(Parameter, Fixed).start_integer(1)
+        .describe("MPC: controller samples per prediction step; the model is sampled at mpc_block * sample_period");
+    theta1_max = parameter(&ANGLE, f64::INFINITY)
+        .describe("MPC: soft bound |theta1 - theta1_ref| <= theta1_max on the predicted arm; INF (the default) for none");
+    slack_penalty = parameter(&DIMENSIONLESS, 1e4)
+        .describe("MPC: a predicted violation s (rad) of theta1_max costs slack_penalty (s + s^2) per step");
+    qp_max_iterations = Variable::integer(Parameter, Fixed).start_integer(100)
+        .describe("MPC: interior-point iterations per sample; a QP not solved in them falls back to the DLQR move limited to +-u_max");
+    qp_status = Variable::enumeration(&QP_STATUS, Output, Discrete)
+        .depends_on(&["theta1", "theta2", "omega1", "omega2", "theta1_ref"])
+        .describe("MPC: how the move of the last sample was found, held between samples");
+    qp_iterations = Variable::integer(Output, Discrete)
+        .depends_on(&["theta1", "theta2", "omega1", "omega2", "theta1_ref"])
+        .describe("MPC: interior-point iterations of the last sample's QP (0 without a QP)");
+    qp_solve_time = Variable::real(&TIME, Output, Discrete)
+        .depends_on(&["theta1", "theta2", "omega1", "omega2", "theta1_ref"])
+        .describe("MPC: wall-clock time the last sample's move took, measured in the FMU");
 }
 
 impl From<Var> for usize {
@@ -263,7 +291,8 @@ pub const INFO: ModelInfo = ModelInfo {
     model_name: "StateFeedbackController",
     model_identifier: "StateFeedbackController",
     description: "Sampled full state feedback u = -K (x - x_ref) for the rotary inverted pendulum, \
-                  K by pole placement, continuous LQR or discrete LQR, computed at initialization",
+                  K by pole placement, continuous LQR or discrete LQR, computed at initialization, \
+                  or model predictive control with the voltage limit as a constraint",
     version: env!("CARGO_PKG_VERSION"),
     variables: VARIABLES,
     default_experiment: DefaultExperiment {
@@ -283,6 +312,15 @@ pub const INFO: ModelInfo = ModelInfo {
 };
 
 const STATE: [Var; 4] = [Var::theta1, Var::theta2, Var::omega1, Var::omega2];
+/// Never used: a controller with an MPC always has a move for its state.
+const NO_MOVE: SampleMove = SampleMove {
+    state: [0.0; 4],
+    u: f64::NAN,
+    status: 0,
+    iterations: 0,
+    solve_time: 0.0,
+    failure: None,
+};
 const INPUTS: [Var; 5] = [
     Var::theta1,
     Var::theta2,
@@ -341,6 +379,7 @@ pub fn design_input(v: &Values) -> Result<DesignInput, String> {
             v.real(Var::manual_K3),
             v.real(Var::manual_K4),
         ],
+        mpc_block: v.integer(Var::mpc_block),
     })
 }
 
@@ -402,32 +441,40 @@ pub struct Controller {
     integral: f64,
     /// The estimate of the last sample (the outputs theta1_hat..omega2_hat between samples).
     held_estimate: [f64; 4],
+    /// design = mpc: the prepared QP (from the fixed parameters).
+    mpc: Option<Mpc>,
+    /// The last MPC move computed, for the state it is for.
+    last_move: Option<SampleMove>,
+    /// qp_status, qp_iterations, qp_solve_time of the last sample (held between samples).
+    held_qp: (i32, i32, f64),
 }
 
 /// What an FMU state keeps of the controller: everything that evolves (the
 /// strategy and the swing-up law follow from the fixed parameters).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct SavedController {
-    k: [f64; 4],
-    q: [f64; 4],
-    r: f64,
-    u_max: f64,
-    sample_period: f64,
-    start_time: f64,
-    time: f64,
-    next_sample: u64,
-    sample_at_communication_points: bool,
-    held_u: f64,
-    effort: f64,
-    cost: f64,
-    initialized: bool,
+    pub k: [f64; 4],
+    pub q: [f64; 4],
+    pub r: f64,
+    pub u_max: f64,
+    pub sample_period: f64,
+    pub start_time: f64,
+    pub time: f64,
+    pub next_sample: u64,
+    pub sample_at_communication_points: bool,
+    pub held_u: f64,
+    pub effort: f64,
+    pub cost: f64,
+    pub initialized: bool,
     /// [`Mode`] as its value.
-    mode: i32,
-    switch_time: f64,
+    pub mode: i32,
+    pub switch_time: f64,
     /// The estimator's state, as `EstimatorState::save` writes it.
-    estimator: Vec<f64>,
-    integral: f64,
-    held_estimate: [f64; 4],
+    pub estimator: Vec<f64>,
+    pub integral: f64,
+    pub held_estimate: [f64; 4],
+    pub last_move: Option<SampleMove>,
+    pub held_qp: (i32, i32, f64),
 }
 
 impl Controller {
@@ -477,6 +524,33 @@ impl Controller {
         Ok(())
     }
 
+    /// The MPC's record in a restored state: a move the controller computes for its state,
+    /// and held QP outputs a sample can leave.
+    fn check_mpc_record(&mut self) -> Result<(), String> {
+        let (status, iterations, time) = self.held_qp;
+        if !(0..=3).contains(&status)
+            || iterations < 0
+            || !(time.is_finite() && time >= 0.0)
+            || (self.mpc.is_none() && (status, iterations, time) != (0, 0, 0.0))
+        {
+            return Err(format!(
+                "qp_status, qp_iterations, qp_solve_time = {status}, {iterations}, {} in the \
+                 state are not values a sample leaves{}",
+                g(time),
+                if self.mpc.is_none() {
+                    " without MPC"
+                } else {
+                    ""
+                }
+            ));
+        }
+        match (&mut self.mpc, &self.last_move) {
+            (Some(mpc), Some(stored)) => mpc::is_reproduced(mpc, stored),
+            (None, Some(_)) => Err("an MPC move in the state, but design is not mpc".into()),
+            _ => Ok(()),
+        }
+    }
+
     /// `(x - x_ref)` of the inputs; with swing-up, about the nearest upright.
     fn error(&self, v: &Values) -> [f64; 4] {
         let mut e = STATE.map(|s| v.real(s));
@@ -497,14 +571,40 @@ impl Controller {
         }
     }
 
-    /// u at a sample instant: the swing-up law or the state feedback, limited.
-    fn sampled_u(&self, v: &Values, mode: Mode) -> f64 {
+    /// u at a sample instant: the swing-up law, the MPC or the state feedback, limited.
+    fn sampled_u(&mut self, v: &Values, mode: Mode) -> f64 {
         if self.swing_up && mode == Mode::SwingUp {
             let u = self.law.voltage(STATE.map(|s| v.real(s)));
             u.clamp(-self.u_max, self.u_max)
+        } else if self.mpc.is_some() && self.initialized {
+            self.mpc_move(v).u
         } else {
             self.control_law(v)
         }
+    }
+
+    /// The state the control law acts on: `x_hat - x_ref` (or `x - x_ref`).
+    fn law_error(&self, v: &Values) -> [f64; 4] {
+        match (&self.output_feedback, self.initialized) {
+            (Some(of), true) => {
+                let mut e = of
+                    .estimator
+                    .estimate(&self.estimator_state, STATE.map(|s| v.real(s)));
+                e[0] -= v.real(Var::theta1_ref);
+                e
+            }
+            _ => self.error(v),
+        }
+    }
+
+    /// The MPC move for the inputs at this sample, computed once per state.
+    fn mpc_move(&mut self, v: &Values) -> &SampleMove {
+        let e = self.law_error(v);
+        let known = self.last_move.as_ref().is_some_and(|m| m.is_for(&e));
+        if !known && let Some(mpc) = self.mpc.as_mut() {
+            self.last_move = Some(mpc::solve(mpc, e));
+        }
+        self.last_move.as_ref().unwrap_or(&NO_MOVE)
     }
 
     fn initial_mode(&self) -> Mode {
@@ -625,12 +725,15 @@ impl Model for Controller {
             estimator_state: EstimatorState::new([0.0; 4]),
             integral: 0.0,
             held_estimate: [0.0; 4],
+            mpc: None,
+            last_move: None,
+            held_qp: (0, 0, 0.0),
         }
     }
 
     fn check_real(&self, vr: usize, value: f64) -> Result<(), String> {
-        // No voltage limit is expressed as u_max = INF.
-        if vr == Var::u_max.index() && value == f64::INFINITY {
+        // No voltage limit (no arm bound) is expressed as u_max = INF (theta1_max = INF).
+        if (vr == Var::u_max.index() || vr == Var::theta1_max.index()) && value == f64::INFINITY {
             return Ok(());
         }
         if value.is_finite() {
@@ -713,6 +816,17 @@ impl Model for Controller {
             self.law
                 .energy_error(v.real(Var::theta2), v.real(Var::omega2)),
         );
+        let qp = match (&self.mpc, sample && self.initialized, mode) {
+            (Some(_), true, Mode::Balance) => {
+                let m = self.mpc_move(v);
+                (m.status, m.iterations as i32, m.solve_time)
+            }
+            (_, true, _) => (0, 0, 0.0),
+            _ => self.held_qp,
+        };
+        v.set_integer(Var::qp_status, qp.0);
+        v.set_integer(Var::qp_iterations, qp.1);
+        v.set_real(Var::qp_solve_time, qp.2);
         v.set_real(Var::effort, self.effort);
         v.set_real(Var::cost, self.cost);
         Ok(())
@@ -753,6 +867,9 @@ impl Model for Controller {
                     .into(),
             ));
         }
+        self.mpc = mpc::prepare(v, &input, u_max)?;
+        self.last_move = None;
+        self.held_qp = (0, 0, 0.0);
         self.estimator_state = EstimatorState::new(
             self.output_feedback
                 .map_or([0.0; 4], |o| o.estimator.initial_estimate),
@@ -784,6 +901,18 @@ impl Model for Controller {
         let absolute = |t: f64| start_time + t;
         let u = v.real(Var::u);
         if self.is_sample_instant() {
+            if v.integer(Var::qp_status) == 3
+                && let Some(m) = &self.last_move
+            {
+                log.warning(&format!(
+                    "sample {} at t = {}: the MPC's QP was not solved ({}); the DLQR move \
+                     limited to +-u_max, u = {}, is applied",
+                    self.next_sample,
+                    g(absolute(t)),
+                    m.failure.as_deref().unwrap_or("no reason given"),
+                    g(m.u)
+                ));
+            }
             self.take_sample(v, u);
         }
         let e = self.error(v);
@@ -822,6 +951,11 @@ impl Model for Controller {
             }
         }
         self.held_u = u;
+        self.held_qp = (
+            v.integer(Var::qp_status),
+            v.integer(Var::qp_iterations),
+            v.real(Var::qp_solve_time),
+        );
         // The mode u was computed in, and when it began (set with u).
         self.mode = Mode::from_value(v.integer(Var::mode)).unwrap_or(self.mode);
         self.switch_time = v.real(Var::switch_time);
@@ -846,6 +980,32 @@ impl Model for Controller {
             if self.law.voltage(x).abs() < self.u_max {
                 gradient[..4].copy_from_slice(&self.law.voltage_gradient(x));
             }
+        } else if let (Some(_), true) = (&self.mpc, self.initialized && sampled) {
+            // u = mpc(e), e = x_hat - x_ref (x_hat affine in the angle inputs) or x - x_ref.
+            let e = self.law_error(v);
+            let m = self.mpc_move(v).clone();
+            let slope = self
+                .mpc
+                .as_ref()
+                .and_then(|mpc| mpc.move_gradient(&e, &mpc::as_move(&m)))
+                .ok_or_else(|| {
+                    format!(
+                        "the MPC's move u = {} at the state {} lies on a degenerate set of \
+                         active constraints: its derivative is not defined there",
+                        g(m.u),
+                        g_list(&e)
+                    )
+                })?;
+            match (&self.output_feedback, self.initialized) {
+                (Some(of), true) => {
+                    let d = of.estimator.angle_jacobian(&self.estimator_state);
+                    for (input, g) in gradient.iter_mut().take(2).enumerate() {
+                        *g = (0..4).map(|i| slope[i] * d[i][input]).sum::<f64>();
+                    }
+                }
+                _ => gradient[..4].copy_from_slice(&slope),
+            }
+            gradient[4] = -slope[0];
         } else if let (Some(of), true) = (&self.output_feedback, self.initialized) {
             // u = -K_used (x_hat - x_ref) - K_i z, x_hat affine in the angle inputs.
             let (_, raw, _) = self.output_feedback_law(of, v);
@@ -943,6 +1103,8 @@ impl Model for Controller {
             },
             integral: self.integral,
             held_estimate: self.held_estimate,
+            last_move: self.last_move.clone(),
+            held_qp: self.held_qp,
         }
     }
 
@@ -992,6 +1154,9 @@ impl Model for Controller {
             estimator_state,
             integral: saved.integral,
             held_estimate: saved.held_estimate,
+            mpc: None,
+            last_move: saved.last_move.clone(),
+            held_qp: saved.held_qp,
         };
         let numbers = [
             ("K", &saved.k[..]),
@@ -1024,6 +1189,7 @@ impl Model for Controller {
             let input = design_input(values)?;
             let d = design::design(&input)?;
             self.output_feedback = estimator::design_from(values, &input, &d)?;
+            self.mpc = mpc::prepare(values, &input, saved.u_max)?;
             let designed = [
                 ("K", &d.k[..], &saved.k[..]),
                 ("Q", &input.q[..], &saved.q[..]),
@@ -1045,7 +1211,7 @@ impl Model for Controller {
                 }
             }
         }
-        Ok(())
+        self.check_mpc_record()
     }
 }
 
@@ -1161,5 +1327,73 @@ mod tests {
         }
         assert!(unexplained.is_empty(), "{unexplained:#?}");
         assert!(inst.fmu_states.is_empty());
+    }
+
+    /// An MPC instance at a sample with an active QP: forged records of its move are refused.
+    #[test]
+    fn forged_mpc_records_are_refused() {
+        use fmu_core::fmu_states::{forgery_refusal, instance_for_tests};
+        use fmu_core::{Status, Value};
+        use model_description::ValueType;
+        let mut inst = instance_for_tests::<Controller>(false);
+        let vr = |v: Var| [v.index() as u32];
+        let int = |x| move |_| Value::Int32(x);
+        let real = |x| move |_| Value::Float64(x);
+        assert_eq!(
+            inst.set("s", ValueType::Integer, &vr(Var::design), int(5)),
+            Status::Ok
+        );
+        assert_eq!(
+            inst.set("s", ValueType::Real, &vr(Var::u_max), real(6.0)),
+            Status::Ok
+        );
+        assert_eq!(
+            inst.set("s", ValueType::Real, &vr(Var::theta2), real(0.2)),
+            Status::Ok
+        );
+        assert_eq!(inst.exit_initialization("exit"), Status::Ok);
+        let mut u = [0.0];
+        assert_eq!(
+            inst.get("g", ValueType::Real, &vr(Var::u), &mut u, |v| match v {
+                Value::Float64(x) => x,
+                _ => f64::NAN,
+            }),
+            Status::Ok
+        );
+        assert_eq!(
+            inst.state.model.last_move.as_ref().map(|m| m.status),
+            Some(2)
+        );
+        type Forge = Box<dyn FnOnce(&mut fmu_core::snapshot::Body<SavedController>)>;
+        let cases: [(&str, Forge); 5] = [
+            (
+                "is not the one the controller computes",
+                Box::new(|b| b.model.last_move.as_mut().unwrap().u *= 0.5),
+            ),
+            (
+                "is not the one the controller computes",
+                Box::new(|b| b.model.last_move.as_mut().unwrap().iterations += 1),
+            ),
+            (
+                "is not a duration",
+                Box::new(|b| b.model.last_move.as_mut().unwrap().solve_time = -1.0),
+            ),
+            (
+                "not values a sample leaves",
+                Box::new(|b| b.model.held_qp.0 = 7),
+            ),
+            (
+                "not values a sample leaves",
+                Box::new(|b| b.model.held_qp.2 = f64::NAN),
+            ),
+        ];
+        let mut unexplained = Vec::new();
+        for (reason, forge) in cases {
+            let why = forgery_refusal(&mut inst, forge);
+            if !why.contains(reason) {
+                unexplained.push(format!("expected \"{reason}\" in: {why}"));
+            }
+        }
+        assert!(unexplained.is_empty(), "{unexplained:#?}");
     }
 }

@@ -18,9 +18,8 @@ use conformance_rust_importer::{
 };
 use fmu_core::snapshot::{self, Body};
 use rotary_inverted_pendulum::{INFO as PLANT_INFO, Plant, Var as P};
-use serde::{Deserialize, Serialize};
 use state_feedback_controller::design::Method;
-use state_feedback_controller::{Controller, INFO, Var};
+use state_feedback_controller::{Controller, INFO, SavedController, Var};
 
 #[global_allocator]
 static ALLOCATOR: CountingAllocator = CountingAllocator;
@@ -226,31 +225,6 @@ fn eight_threads_reproduce_one_thread_bit_for_bit() {
 
 // ---------------------------------------------------------------------------
 // Panic safety
-
-/// The controller's part of a serialized FMU state, field for field as
-/// `SavedController` (which derives its serde form): postcard encodes a struct as
-/// its fields in order, so this mirror reads and writes the same bytes.
-#[derive(Debug, Serialize, Deserialize)]
-struct SavedController {
-    k: [f64; 4],
-    q: [f64; 4],
-    r: f64,
-    u_max: f64,
-    sample_period: f64,
-    start_time: f64,
-    time: f64,
-    next_sample: u64,
-    sample_at_communication_points: bool,
-    held_u: f64,
-    effort: f64,
-    cost: f64,
-    initialized: bool,
-    mode: i32,
-    switch_time: f64,
-    estimator: Vec<f64>,
-    integral: f64,
-    held_estimate: [f64; 4],
-}
 
 /// A deserialized controller state whose next-sample counter is 2^64 (the
 /// words are f64; `as u64` would saturate) would make the next fmi2DoStep
