@@ -19,6 +19,7 @@ come back in the order of the points.
 """
 
 import math
+import sys
 from contextlib import contextmanager
 from pathlib import Path
 
@@ -162,7 +163,8 @@ def sweep(points, engine=None, scheduler=None, client=None, n_workers=DEFAULT_WO
     client: an open dask.distributed.Client to use (instead of scheduler), e.g. from
       dask_client() to share one cluster between sweeps.
     Neither: a LocalCluster with n_workers single-threaded processes, closed at the end.
-    progress: show dask.distributed's progress bar while the tasks run.
+    progress: show dask.distributed's progress bar while the tasks run, when standard output is
+      a terminal (in a log file its redrawing would be thousands of lines).
     """
     points = [dict(p) for p in points]
     for p in points:
@@ -183,7 +185,7 @@ def sweep(points, engine=None, scheduler=None, client=None, n_workers=DEFAULT_WO
     size = batch_size or default_batch_size(len(points), workers)
     # pure=False: a run is a computation to do, never a cached result of another task
     futures = client.map(run_batch, batches(points, size), engine=engine, pure=False)
-    if progress:
+    if progress and sys.stdout.isatty():
         progress_bar(futures)
         print()
     rows = [row for batch in client.gather(futures) for row in batch]
