@@ -54,7 +54,7 @@ TABLE2 = {
     for name in ("m2", "l1", "c2", "J1", "J2", "Rm", "Kb", "Kt", "g", "b1", "b2")
 }
 
-DESIGN = {"pole_placement": 1, "lqr": 2, "dlqr": 3, "manual": 4}
+DESIGN = {"pole_placement": 1, "lqr": 2, "dlqr": 3, "manual": 4, "mpc": 5}
 
 PAPER_POLES = [complex(-2, 1), complex(-2, -1), complex(-5, 3), complex(-5, -3)]
 Q1 = (1.0, 1.0, 1.0, 1.0)

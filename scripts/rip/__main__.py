@@ -1,6 +1,7 @@
 """./scripts/run: the paper's experiment (default) or one closed-loop scenario."""
 
 import argparse
+import math
 import re
 import sys
 from collections.abc import Callable
@@ -81,9 +82,12 @@ def _set_point(text):
 DESIGN_OPTIONS = (
     ("--poles", "poles", ("pole_placement",), None),
     ("--gains", "gains", ("manual",), None),
-    ("--q", "q", ("lqr", "dlqr"), "does not change the gain; it only weights the controller's cost output"),
-    ("--r", "r", ("lqr", "dlqr"), "does not change the gain; it only weights the controller's cost output"),
+    ("--q", "q", ("lqr", "dlqr", "mpc"), "does not change the gain; it only weights the controller's cost output"),
+    ("--r", "r", ("lqr", "dlqr", "mpc"), "does not change the gain; it only weights the controller's cost output"),
+    ("--horizon", "horizon", ("mpc",), None),
 )
+# The voltage limit of a --design mpc run on a rig without one (the design-space scenario's).
+MPC_DEFAULT_U_MAX = 6.0
 
 
 def parse_args(argv):
@@ -94,8 +98,11 @@ def parse_args(argv):
     p.add_argument("--design", choices=DESIGNS, help="run one scenario with this design")
     p.add_argument("--poles", nargs=4, type=complex, metavar="P",
                    help="pole_placement: 4 closed-loop poles, e.g. -2+1j -2-1j -5+3j -5-3j")
-    p.add_argument("--q", nargs=4, type=float, metavar="Q", help="lqr/dlqr: diagonal of Q (default 100 20 10 1)")
-    p.add_argument("--r", type=float, help="lqr/dlqr: R (default 1)")
+    p.add_argument("--q", nargs=4, type=float, metavar="Q", help="lqr/dlqr/mpc: diagonal of Q (default 100 20 10 1)")
+    p.add_argument("--r", type=float, help="lqr/dlqr/mpc: R (default 1)")
+    p.add_argument("--horizon", type=int, metavar="N",
+                   help="mpc: prediction steps of the horizon (default 20); the voltage limit is controller.u_max "
+                        f"({MPC_DEFAULT_U_MAX:g} V unless the rig or --set gives one)")
     p.add_argument("--gains", nargs=4, type=float, metavar="K", help="manual: K1..K4 of u = -K (x - x_ref)")
     p.add_argument("--sample-period", type=_positive, help="controller sample period Ts in s (default 0.001)")
     p.add_argument("--x0", nargs=4, type=float, metavar=("THETA1", "THETA2", "OMEGA1", "OMEGA2"),
@@ -123,8 +130,10 @@ def parse_args(argv):
     args = p.parse_args([" " + a if re.match(r"-[0-9.]", a) else a for a in argv])
     if args.scenario != "paper" and args.design is not None:
         p.error(f"--design runs one scenario of its own: it does not combine with --scenario {args.scenario}")
-    if args.design is None and any(v is not None for v in (args.poles, args.q, args.r, args.gains)):
-        p.error("--poles, --q, --r and --gains choose one scenario: give --design too")
+    if args.design is None and any(v is not None for v in (args.poles, args.q, args.r, args.gains, args.horizon)):
+        p.error("--poles, --q, --r, --gains and --horizon choose one scenario: give --design too")
+    if args.horizon is not None and not 1 <= args.horizon <= 1000:
+        p.error(f"--horizon {args.horizon}: the MPC predicts 1 to 1000 steps")
     args.warnings = []
     for option, attr, used_by, otherwise in DESIGN_OPTIONS:
         if args.design is None or getattr(args, attr) is None or args.design in used_by:
@@ -157,6 +166,18 @@ def parse_args(argv):
         getattr(args, f"{fmu}_parameters")[var] = _value(value)
     if args.sample_period is not None:
         args.controller_parameters["sample_period"] = args.sample_period
+    if args.horizon is not None:
+        args.controller_parameters["horizon"] = args.horizon
+    if args.design == "mpc" and "u_max" not in args.controller_parameters:
+        from . import rigs
+
+        limit = rigs.RIGS[args.rig].u_limit if args.rig in rigs.RIGS else math.inf
+        if args.rig is not None and args.rig not in rigs.RIGS:
+            limit = rigs.parameters(args.rig)[1].get("u_max", math.inf)
+        if not limit < math.inf:
+            args.controller_parameters["u_max"] = MPC_DEFAULT_U_MAX
+            args.warnings.append(f"--design mpc: the rig has no voltage limit, so the MPC runs with "
+                                 f"controller.u_max = {MPC_DEFAULT_U_MAX:g} V (--set controller.u_max=... to choose)")
     return args
 
 

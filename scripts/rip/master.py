@@ -73,7 +73,9 @@ HARDWARE_OUTPUTS = ("plant.u_applied", "plant.theta1_meas", "plant.theta2_meas",
                     "controller.theta2_hat", "controller.omega1_hat", "controller.omega2_hat")
 HARDWARE_PARAMETERS = ("tau_c1", "tau_c2", "u_sat", "encoder_counts", "noise_std_1", "noise_std_2", "tau_dist",
                        "estimator", "integral_action")
-DESIGNS = ("pole_placement", "lqr", "dlqr", "manual")
+# Outputs of the MPC (design = mpc): left out of the trajectory CSV of the other designs.
+MPC_OUTPUTS = ("qp_status", "qp_iterations", "qp_solve_time")
+DESIGNS = ("pole_placement", "lqr", "dlqr", "manual", "mpc")
 ORDERINGS = ("gauss-seidel", "jacobi", "jacobi-ivp")
 ENGINES = ("fmpy", "native")
 
@@ -280,6 +282,8 @@ class Result:
         cols = self.columns()
         if self.settings.get("controller_parameters", {}).get("strategy", "balance") in ("balance", 0):
             cols = {k: v for k, v in cols.items() if k.removeprefix("controller.") not in SWING_UP_OUTPUTS}
+        if self.settings.get("controller_parameters", {}).get("design") not in ("mpc", 5):
+            cols = {k: v for k, v in cols.items() if k.removeprefix("controller.") not in MPC_OUTPUTS}
         chosen = {**self.settings.get("plant_parameters", {}), **self.settings.get("controller_parameters", {})}
         if not any(name in chosen for name in HARDWARE_PARAMETERS):
             cols = {k: v for k, v in cols.items() if k not in HARDWARE_OUTPUTS}
@@ -351,7 +355,7 @@ def simulate(
 ):
     """Run the closed loop and return a Result.
 
-    design: 'pole_placement' | 'lqr' | 'dlqr' | 'manual' (None: the controller's default, dlqr).
+    design: 'pole_placement' | 'lqr' | 'dlqr' | 'manual' | 'mpc' (None: the controller's default, dlqr).
     x0: initial [theta1, theta2, omega1, omega2] (None: the plant's default, [0, 0.1, 0, 0]).
     rig: a preset of rip.rigs ('paper', 'qube-servo-2', 'qube-servo-3', 'srv02-rotpen') or a
       .ssv parameter set: the plant and the controller's design model of that rig, its voltage

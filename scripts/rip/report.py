@@ -168,6 +168,10 @@ def settings_of(run):
     out["r"] = f"{p['controller.r']:g}"
     out["sample_period"] = f"{p['controller.sample_period']:g}"
     out["u_max"] = f"{p['controller.u_max']:g}"
+    if design == "mpc":
+        out["horizon"] = f"{int(p['controller.horizon'])}"
+        out["mpc_block"] = f"{int(p['controller.mpc_block'])}"
+        out["theta1_max"] = f"{p['controller.theta1_max']:g}"
     out["x0"] = " ".join(f"{p[f'plant.{n}_0']:g}" for n in ("theta1", "theta2", "omega1", "omega2"))
     out["start_time"] = f"{s['start_time']:g}"
     out["stop_time"] = f"{s['stop_time']:g}"
@@ -248,7 +252,9 @@ def _setup_lines(runs):
     names = {"design": "design", "poles": "poles", "q": "Q = diag", "r": "R", "sample_period": "sample period Ts (s)",
              "u_max": "voltage limit u_max (V)", "x0": "initial state x0", "start_time": "start time (s)",
              "stop_time": "stop time (s)", "step": "communication step (s)", "ordering": "ordering",
-             "set_point": "arm set-point step VALUE@TIME", "non_default_parameters": "non-default parameters"}
+             "set_point": "arm set-point step VALUE@TIME", "non_default_parameters": "non-default parameters",
+             "horizon": "MPC horizon (steps)", "mpc_block": "MPC samples per prediction step",
+             "theta1_max": "MPC arm bound theta1_max (rad)"}
     lines = [f"- {names.get(k, k)}: {v if v != '' else 'none'}" for k, v in shared.items()]
     for r, s in zip(runs, per_run):
         own = {k: v for k, v in s.items() if k not in shared}
@@ -257,9 +263,11 @@ def _setup_lines(runs):
                                                     for k, v in own.items()))
     tolerances = sorted({_parameter(r, "plant.tolerance") for r in runs})
     linear = any(_parameter(r, "plant.linear") for r in runs)
+    law = ("u = -K (x - x_ref) sampled every Ts and held" if all(s["design"] != "mpc" for s in per_run) else
+           "the MPC's first move (a QP over the horizon, |u| <= u_max) sampled every Ts and held")
     lines.append(f"- plant FMU: RotaryInvertedPendulum, {'linearized' if linear else 'nonlinear'}, internal "
                  f"Dormand-Prince 5(4) at tolerance {', '.join(f'{v:g}' for v in tolerances)}; controller FMU: "
-                 "StateFeedbackController, u = -K (x - x_ref) sampled every Ts and held")
+                 f"StateFeedbackController, {law}")
     return lines
 
 
@@ -333,6 +341,35 @@ def paper_report(runs, claims, out, command=None):
     return text
 
 
+def qp_lines(run):
+    """The MPC's solves over the run (design = mpc), as list items; [] for the other designs.
+    Each communication point of the loop is a sample instant (the step is the sample period)."""
+    if run.kwargs.get("design") != "mpc" or run.result is None:
+        return []
+    cols = run.result.columns()
+    if "controller.qp_status" not in cols:
+        return []
+    status = np.asarray(cols["controller.qp_status"], dtype=int)
+    iterations = np.asarray(cols["controller.qp_iterations"], dtype=int)
+    solve_time = np.asarray(cols["controller.qp_solve_time"], dtype=float)
+    names = {0: "no MPC move", 1: "unconstrained (the DLQR move keeps every bound, no QP)", 2: "QP solved",
+             3: "QP failed: the limited DLQR move applied"}
+    lines = [f"- {names[k]}: {np.count_nonzero(status == k)} of {len(status)} samples" for k in (1, 2, 3, 0)
+             if np.count_nonzero(status == k)]
+    solved = status >= 2
+    if solved.any():
+        it = iterations[solved]
+        lines.append(f"- interior-point iterations per QP: median {np.median(it):g}, max {it.max()}")
+        t = solve_time[solved] * 1e6
+        lines.append(f"- time per QP, measured in the FMU: median {np.median(t):.0f} us, 99th percentile "
+                     f"{np.percentile(t, 99):.0f} us, max {t.max():.0f} us")
+    moves = status >= 1
+    if moves.any():
+        t = solve_time[moves] * 1e6
+        lines.append(f"- time per sample with the unconstrained check: median {np.median(t):.1f} us")
+    return lines
+
+
 def single_report(run, out, command=None, warnings=()):
     """report.md, metrics.csv, the trajectory and figures of one scenario; returns the printed text."""
     out = Path(out)
@@ -348,6 +385,9 @@ def single_report(run, out, command=None, warnings=()):
     text = f"{run.label}\n" + text_table(*table) + "\n\n" + text_table(*gains) + "\n\n" + rise_note(run)
     if outcome:
         text += "\n\n" + "\n".join(line.removeprefix("- ") for line in outcome)
+    qp = qp_lines(run)
+    if qp:
+        text += "\n\nMPC solves:\n" + "\n".join(line.removeprefix("- ") for line in qp)
     md = [f"# Closed loop: {run.label}", "", f"Scenario: {experiment.describe(run.kwargs)}.", ""]
     if run.kwargs.get("rig") is not None:
         from . import rigs
@@ -361,6 +401,9 @@ def single_report(run, out, command=None, warnings=()):
         md += ["## What went wrong or differs", ""] + outcome + [""]
     md += ["## Metrics", "", markdown_table(*table), "", f"- {rise_note(run)}", ""]
     md += ["## Gains", "", markdown_table(*gains), ""]
+    if qp:
+        md += ["## MPC solves", "", "The QP statistics of every sample (controller outputs qp_status, "
+               "qp_iterations, qp_solve_time; the times are wall-clock on the machine that ran it).", ""] + qp + [""]
     md += ["## Metric definitions", ""] + [f"- {d}" for d in definitions([run])] + [""]
     md += ["## Figures", ""] + [f"![{name}]({name})\n" for name in figs]
     md += ["## Files", "", f"- `metrics.csv`: the settings, the gain and every metric",
