@@ -174,3 +174,27 @@ def test_results_convert_to_a_pandas_dataframe_and_rip_is_installed():
     from importlib.metadata import distribution
 
     assert distribution("rip").version == "0.1.0"  # scripts/pyproject.toml, installed by python-env.sh
+
+
+@pytest.mark.parametrize("workers", ["0", "-2", "two"])
+def test_a_cluster_without_workers_is_refused_before_anything_runs(capsys, workers):
+    err = _refused(capsys, "--scenario", "design-space", "--workers", workers)
+    assert "--workers" in err and workers in err
+
+
+def test_a_set_point_step_outside_the_run_is_refused(capsys):
+    err = _refused(capsys, "--design", "dlqr", "--ref", "0.5@20")
+    assert "--ref 0.5@20" in err and "--stop-time 10" in err
+    err = _refused(capsys, "--design", "dlqr", "--ref", "0.5@3", "--stop-time", "3")
+    assert "not inside the run" in err
+
+
+def test_the_fmus_warnings_reach_the_report(tmp_path, capsys):
+    """Poles asked for in the right half plane: the controller warns at initialization, and the
+    warning is in the console and in report.md, not only the fall it leads to."""
+    code, md, _ = _run(tmp_path, "--design", "pole_placement", "--poles", "1+1j", "1-1j", "-5+3j", "-5-3j",
+                       "--stop-time", "1")
+    out = capsys.readouterr().out
+    for text in (out, md):
+        assert "p1 = 1+1j, p2 = 1-1j are not in the open left half plane" in text
+    assert "## What went wrong or differs" in md

@@ -239,6 +239,21 @@ pub fn design(input: &DesignInput) -> Result<Design, String> {
     }
     let (poles, worst_error) = closed_loop(&a, &b, &k, input.method, ts)?;
     let mut warnings = Vec::new();
+    if input.method == Method::PolePlacement && input.poles.iter().any(|p| p.re >= 0.0) {
+        let unstable: Vec<String> = (1..=4)
+            .zip(&input.poles)
+            .filter(|(_, p)| p.re >= 0.0)
+            .map(|(i, p)| {
+                let sign = if p.im < 0.0 { "-" } else { "+" };
+                format!("p{i} = {}{sign}{}j", g(p.re), g(p.im.abs()))
+            })
+            .collect();
+        warnings.push(format!(
+            "the requested closed-loop poles {} are not in the open left half plane: the loop \
+             this gain makes is not asymptotically stable",
+            unstable.join(", ")
+        ));
+    }
     if worst_error > POLE_ACCURACY_WARNING {
         warnings.push(format!(
             "the closed-loop poles cl_re_*, cl_im_* are determined only to a relative error of \
@@ -428,6 +443,26 @@ mod tests {
         assert!((poles[0].re - -10.5843).abs() < 1e-4);
         assert!((poles[3].re - -3.5222).abs() < 1e-4);
         assert_eq!(fsf.controllability_rank, 4);
+    }
+
+    #[test]
+    fn poles_outside_the_left_half_plane_are_a_warning() {
+        let mut input = paper(Method::PolePlacement, [1.0; 4]);
+        input.poles[0] = Complex::new(1.0, 1.0);
+        input.poles[1] = Complex::new(1.0, -1.0);
+        let d = design(&input).unwrap();
+        assert!(d.closed_loop_poles.iter().any(|p| p.re > 0.5));
+        let text = d.warnings.join(" ");
+        assert!(
+            text.contains("p1 = 1+1j, p2 = 1-1j are not in the open left half plane"),
+            "{text}"
+        );
+        assert!(
+            design(&paper(Method::PolePlacement, [1.0; 4]))
+                .unwrap()
+                .warnings
+                .is_empty()
+        );
     }
 
     #[test]

@@ -26,13 +26,14 @@ enum Command {
         /// The .ssp package.
         ssp: PathBuf,
         /// Start time in s (default: the SSD's DefaultExperiment, else 0).
-        #[arg(long)]
+        // (negative numbers are values, so that a bad one gets the master's own message)
+        #[arg(long, allow_negative_numbers = true)]
         start_time: Option<f64>,
         /// Stop time in s (default: the SSD's DefaultExperiment).
-        #[arg(long)]
+        #[arg(long, allow_negative_numbers = true)]
         stop_time: Option<f64>,
         /// Communication step in s.
-        #[arg(long)]
+        #[arg(long, allow_negative_numbers = true)]
         step: f64,
         /// gauss-seidel, jacobi (connectors start at zero) or jacobi-ivp
         /// (Jacobi after initial value propagation).

@@ -132,6 +132,9 @@ def parse_args(argv):
         p.error(f"--design runs one scenario of its own: it does not combine with --scenario {args.scenario}")
     if args.design is None and any(v is not None for v in (args.poles, args.q, args.r, args.gains, args.horizon)):
         p.error("--poles, --q, --r, --gains and --horizon choose one scenario: give --design too")
+    if args.ref is not None and args.ref[1] >= args.stop_time:
+        p.error(f"--ref {args.ref[0]:g}@{args.ref[1]:g}: the set-point step at {args.ref[1]:g} s is not inside the "
+                f"run (--stop-time {args.stop_time:g})")
     if args.horizon is not None and not 1 <= args.horizon <= 1000:
         p.error(f"--horizon {args.horizon}: the MPC predicts 1 to 1000 steps")
     args.warnings = []
@@ -245,23 +248,26 @@ def _manoeuvres():
 @dataclass(frozen=True)
 class Scenario:
     help: str
-    run: Callable  # run(args) -> text printed at the end; writes its results to args.out
+    run: Callable  # run(args) -> text printed at the end; writes its results to args.out / folder
     add_options: Callable | None = None  # add_options(argument_group): options of its own
+    folder: str = ""  # the sub-folder of --out its results go to
 
 
 # --scenario NAME: add an entry to run another study (its options in an argument group).
 SCENARIOS = {
     "paper": Scenario("the paper's experiment (default), or one scenario with --design", paper_or_single),
     "design-space": Scenario("sweeps on Dask (written to OUT/design-space/): energy against speed, region of "
-                             "attraction, robustness", design_space, design_space_options),
+                             "attraction, robustness", design_space, design_space_options, folder="design-space"),
     "swing-up": Scenario("energy swing-up from hanging rest under 10 V, catch and balance (written to "
-                         "OUT/swing-up/, with an animation)", lambda args: _manoeuvres().swing_up(args)),
+                         "OUT/swing-up/, with an animation)", lambda args: _manoeuvres().swing_up(args),
+                         folder="swing-up"),
     "hardware": Scenario("LQR Q3 under 2048-count encoders, noise, Coulomb friction, a 5 V limit and a tap, "
                          "with full-state feedback, derivative filter, observer and Kalman filter, with and "
                          "without integral action (written to OUT/hardware/)",
-                         lambda args: _hardware().main(args)),
+                         lambda args: _hardware().main(args), folder="hardware"),
     "tracking": Scenario("a +-30 deg square wave on the arm with the pendulum balanced, LQR Q3 and FSF "
-                         "(written to OUT/tracking/)", lambda args: _manoeuvres().tracking(args)),
+                         "(written to OUT/tracking/)", lambda args: _manoeuvres().tracking(args),
+                         folder="tracking"),
 }
 
 
@@ -288,7 +294,7 @@ def main(argv=None):
     print()
     print(text)
     print()
-    out = args.out.resolve()
+    out = (args.out / SCENARIOS[args.scenario].folder).resolve()
     shown = out.relative_to(Path.cwd()) if out.is_relative_to(Path.cwd()) else out
     print(f"Results in {shown}/: report.md, *.csv, *.png")
     return status

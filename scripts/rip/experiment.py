@@ -45,21 +45,29 @@ def run_all(runs, progress=print):
             for key in run.metrics:
                 if key.removeprefix("theta1_").removeprefix("theta2_") in metrics.TRANSIENT_KEYS:
                     run.metrics[key] = float("nan")
-        for line in run.result.log:
-            progress(f"      FMU log: {line}")
         settled = "settled" if run.metrics["settled"] else "NOT settled"
         progress(
-            f"      K = {np.array2string(run.result.gains, precision=5)}, {settled}, "
-            f"{time.perf_counter() - start:.1f} s"
+            f"      K = {np.array2string(run.result.gains, precision=5)}, {settled} "
+            f"(the run took {time.perf_counter() - start:.1f} s of wall time)"
         )
         for line in outcome(run) + design_mismatch(run.result):
             progress(f"      {line}")
     return runs
 
 
+# FMU log lines an outcome shows (the Result's log holds all of them).
+SHOWN_LOG_LINES = 5
+
+
 def outcome(run):
-    """What went wrong in a run, one sentence each (empty when nothing did)."""
-    lines = []
+    """What went wrong in a run, one sentence each (empty when nothing did): the FMUs' warnings
+    and discards first, then how the run ended."""
+    log = list(run.result.log) if run.result is not None else []
+    # the refusal that ended the run is said once, with the error
+    log = [line for line in log if not (run.error and line.split("] ", 1)[-1] in run.error)]
+    lines = [f"FMU log: {line}" for line in log[:SHOWN_LOG_LINES]]
+    if len(log) > SHOWN_LOG_LINES:
+        lines.append(f"... and {len(log) - SHOWN_LOG_LINES} more FMU log lines (in the run's Result.log)")
     if run.error:
         lines.append(f"the run ended early: {run.error}")
     if np.isfinite(run.metrics.get("fell_at", np.nan)):

@@ -129,6 +129,19 @@ def default_batch_size(n_points, n_workers):
     return max(1, min(100, math.ceil(n_points / (16 * max(1, n_workers)))))
 
 
+def worker_count(text):
+    """argparse type of --workers: a whole number >= 1 (a LocalCluster of 0 workers waits for ever)."""
+    import argparse
+
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a whole number") from None
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"{text!r}: a LocalCluster needs at least 1 worker")
+    return value
+
+
 def local_cluster(n_workers=DEFAULT_WORKERS):
     """A LocalCluster of single-threaded worker processes (the FMUs' runs are CPU bound)."""
     from dask.distributed import LocalCluster
@@ -255,7 +268,7 @@ def main(argv=None):
     p.add_argument("--stop-time", type=float, default=10.0, help="length of each run in s (default 10)")
     p.add_argument("--engine", choices=ENGINES, help="default: native where built, else fmpy")
     p.add_argument("--scheduler", metavar="ADDRESS", help="an existing Dask scheduler (default: a LocalCluster)")
-    p.add_argument("--workers", type=int, default=DEFAULT_WORKERS, help="LocalCluster worker processes (default 2)")
+    p.add_argument("--workers", type=worker_count, default=DEFAULT_WORKERS, help="LocalCluster worker processes (default 2)")
     args = p.parse_args(argv)
     seconds, table = benchmark(args.runs, args.engine, args.scheduler, args.workers, args.stop_time)
     ok = int((table["status"] == "ok").sum())

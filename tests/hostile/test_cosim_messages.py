@@ -16,3 +16,20 @@ def test_a_refused_step_is_printed_short(step, shown):
                           capture_output=True, text=True, timeout=60)
     assert done.returncode != 0
     assert f"step = {shown}" in done.stderr and len(done.stderr) < 300, done.stderr
+
+
+@pytest.mark.parametrize("option, value, shown", [("--stop-time", "-1", "stop time"), ("--step", "-0.001", "step"),
+                                                  ("--start-time", "-5", None)])
+def test_a_negative_time_is_a_value_with_the_masters_own_verdict(option, value, shown):
+    """A negative number after a time option is that option's value (not "an unexpected
+    argument"): a negative stop time or step is refused by the master, naming it; a negative
+    start time is a valid start."""
+    args = {"--step": "0.001", "--stop-time": "0.01"}
+    args[option] = value
+    done = subprocess.run([str(CLI), "run", str(ssp.SSP), *[x for kv in args.items() for x in kv]],
+                          capture_output=True, text=True, timeout=60)
+    assert "unexpected argument" not in done.stderr, done.stderr
+    if shown is None:
+        assert done.returncode == 0, done.stderr
+    else:
+        assert done.returncode != 0 and shown in done.stderr and value.lstrip("-") in done.stderr, done.stderr
