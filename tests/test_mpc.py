@@ -156,11 +156,12 @@ def test_the_closed_loop_balances_within_the_voltage_limit_solving_qps_while_it_
 
 
 def test_a_long_horizon_catches_a_release_the_clipped_dlqr_loses():
-    """At 6 V from 0.19 rad the clipped DLQR lets the pendulum fall; the MPC of the same weights
-    with a 0.4 s horizon (40 steps of 10 ms) catches it (docs/mpc.md measures both limits)."""
-    common = dict(x0=(0, 0.19, 0, 0), stop_time=4.0)
+    """At 6 V from 0.2 rad the clipped DLQR lets the pendulum fall; the MPC of the same weights
+    with a 0.4 s horizon (10 steps of 40 ms, the design-space maps') catches it (docs/mpc.md
+    measures both limits)."""
+    common = dict(x0=(0, 0.2, 0, 0), stop_time=4.0)
     dlqr = rip.simulate(design="dlqr", controller_parameters={"u_max": 6.0}, **common)
-    mpc = rip.simulate(design="mpc", controller_parameters={"u_max": 6.0, "horizon": 40, "mpc_block": 10}, **common)
+    mpc = rip.simulate(design="mpc", controller_parameters={"u_max": 6.0, "horizon": 10, "mpc_block": 40}, **common)
     assert np.max(np.abs(dlqr.plant["theta2"])) > np.pi / 2
     assert np.max(np.abs(mpc.plant["theta2"])) < 0.5 and abs(mpc.plant["theta2"][-1]) < 2e-3
     assert np.max(np.abs(mpc.controller["u"])) <= 6.0

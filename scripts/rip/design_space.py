@@ -20,7 +20,7 @@ import matplotlib
 import numpy as np
 
 from . import paper, report
-from .sweep import ENGINES, dask_client, pareto_front, sweep, write_table
+from .sweep import ENGINES, dask_client, pareto_front, sweep, worker_count, write_table
 
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402  (after choosing the backend)
@@ -33,7 +33,11 @@ FSF_RADIUS_RATIO = abs(paper.FSF_POLES[2]) / abs(paper.FSF_POLES[0])
 UNCERTAIN = ("m2", "J1", "J2", "Rm", "Kt", "Kb")
 SPREAD = 0.10
 PAPER_DESIGNS = ("FSF", "LQR Q1", "LQR Q2", "LQR Q3")
-ROA_DESIGNS = ("FSF", "LQR Q3")
+ROA_DESIGNS = ("FSF", "LQR Q3", "MPC")
+# The MPC of the maps: Q3 and R = 1 as LQR Q3, the voltage limit as a hard bound, a horizon of
+# 10 prediction steps of 40 ms (0.4 s; docs/mpc.md compares horizons: as far ahead as 40 steps of
+# 10 ms, it catches as much for a tenth of the solve time).
+MPC_HORIZON, MPC_BLOCK = 10, 40
 ROA_STOP_TIME = 5.0  # s: a pendulum that is caught settles within 3 s; one that is not has fallen by then
 ROA_RATE_U_MAX = 6.0  # V: the voltage limit of the angle-against-rate map
 MARKERS = {"FSF": "s", "LQR Q1": "^", "LQR Q2": "D", "LQR Q3": "*"}
@@ -46,13 +50,13 @@ def add_options(group):
 
     add("--scheduler", metavar="ADDRESS",
         help="an existing Dask scheduler, e.g. tcp://10.0.0.5:8786 (default: a LocalCluster here)")
-    add("--workers", type=int, default=2, help="LocalCluster worker processes (default 2)")
+    add("--workers", type=worker_count, default=2, help="LocalCluster worker processes (default 2)")
     add("--engine", choices=ENGINES, help="co-simulation engine (default: native where built, else fmpy)")
     add("--analyses", nargs="+", choices=ANALYSES, default=list(ANALYSES), metavar="NAME",
         help=f"which analyses to run (default all: {' '.join(ANALYSES)})")
     add("--scale", type=float, default=1.0,
         help="fraction of the full grids and samples (default 1: 448 LQR and 400 pole-placement "
-             "designs, 2 x 2 maps of 20 x 20, 1000 samples per design); 0.05 for a quick look")
+             "designs, 3 x 2 maps of 20 x 20, 1000 samples per design); 0.05 for a quick look")
     add("--seed", type=int, default=2024, help="seed of the Monte Carlo samples (default 2024)")
 
 
@@ -72,6 +76,9 @@ def paper_point(label):
         for i, p in enumerate(paper.FSF_POLES, start=1):
             point[f"controller.p{i}_re"], point[f"controller.p{i}_im"] = p.real, p.imag
         return point
+    if label == "MPC":
+        return {"design": "mpc", **{f"controller.q{i}": v for i, v in enumerate(paper.Q["Q3"], start=1)},
+                "controller.r": paper.R, "controller.horizon": MPC_HORIZON, "controller.mpc_block": MPC_BLOCK}
     q = paper.Q[label.split()[-1]]
     return {"design": "dlqr", **{f"controller.q{i}": v for i, v in enumerate(q, start=1)}, "controller.r": paper.R}
 
@@ -238,7 +245,7 @@ def attraction_figure(table, path):
     from matplotlib.colors import ListedColormap
 
     cmap = ListedColormap(["0.55", "#d62728", "#2ca02c"])  # run stopped, fell, balanced
-    fig, axes = plt.subplots(2, len(ROA_DESIGNS), figsize=(11, 8.5), squeeze=False)
+    fig, axes = plt.subplots(2, len(ROA_DESIGNS), figsize=(5 * len(ROA_DESIGNS), 8.5), squeeze=False)
     for j, label in enumerate(ROA_DESIGNS):
         for i, (kind, ycol, ylabel) in enumerate((("angle-voltage", "controller.u_max", "voltage limit u_max (V)"),
                                                   ("angle-rate", "plant.omega2_0",
@@ -373,8 +380,10 @@ DESCRIPTIONS = {
               "(the LQR gains are designed by the controller FMU, then run as manual gains with those weights). "
               "The Pareto front (black) is over all designs: no other design settles sooner with less effort "
               "(or cost). Runs that did not settle are left out of the plots.",
-    "attraction": "FSF and LQR Q3 released from theta2(0) with the arm at rest, against the voltage limit u_max "
-                  "(top), and against the initial pendulum rate omega2(0) at u_max = 6 V (bottom). Balanced: "
+    "attraction": "FSF, LQR Q3 and MPC released from theta2(0) with the arm at rest, against the voltage limit "
+                  "u_max (top), and against the initial pendulum rate omega2(0) at u_max = 6 V (bottom). FSF and "
+                  "LQR clip their unbounded move at u_max; the MPC (Q3, R = 1, a horizon of 10 prediction steps "
+                  "of 40 ms, the terminal cost of the DLQR at 40 ms) plans with |u| <= u_max. Balanced: "
                   "|theta2| stayed below 90 degrees and ended inside the 0.002 rad band for good; a run "
                   "an FMU stopped (a refused step) is shown apart.",
     "robustness": "Each of the paper's four designs, its gains designed on the nominal (Table 2) model, run on "

@@ -5,13 +5,14 @@
 1. Solve time per sample, as the controller FMU measures it (its output qp_solve_time, wall
    clock), in a closed loop released from theta2 = 0.15 rad at u_max = 6 V for 3 s (the DLQR
    move would be 20 V, so the limit is active for the first samples): horizons of 10, 20 and
-   40 steps at the 1 ms sample period, and the design-space map's 40 steps of 10 ms. Median
-   and 99th percentile over the samples that solved a QP, against the 1 ms sample period.
+   40 steps at the 1 ms sample period, and horizons of 0.4 s in 40, 20 and 10 prediction steps
+   (mpc_block 10, 20, 40). Median and 99th percentile over the samples that solved a QP,
+   against the 1 ms sample period.
 2. Region of attraction at u_max = 6 V: FSF, LQR Q3 (their moves clipped at 6 V) and the MPC
-   of the same weights with horizons of 20 x 5 ms and 40 x 10 ms, released from theta2(0) and
-   omega2(0) on an N x N grid with the arm at rest, balanced or fell within 4 s (the criterion
-   of the design-space scenario). The area of the balanced cells (rad x rad/s), and the largest
-   angle caught at rest found by bisection (to 1 mrad).
+   of the same weights with the default horizon (20 x 1 ms) and the three 0.4 s horizons,
+   released from theta2(0) and omega2(0) on an N x N grid with the arm at rest, balanced or
+   fell within 4 s (the criterion of the design-space scenario). The area of the balanced
+   cells (rad x rad/s), and the largest angle caught at rest found by bisection (to 1 mrad).
 
 Nothing is asserted; the measured figures are in docs/mpc.md.
 """
@@ -28,12 +29,20 @@ from .sweep import sweep
 
 U_MAX = 6.0
 SAMPLE_PERIOD = 1e-3
-HORIZONS = ((10, 1), (20, 1), (40, 1), (40, 10))
+HORIZONS = ((10, 1), (20, 1), (40, 1), (40, 10), (20, 20), (10, 40))
+
+
+def _mpc(horizon, block):
+    return {**design_space.paper_point("MPC"), "controller.horizon": horizon, "controller.mpc_block": block}
+
+
 ROA_DESIGNS = {
     "FSF": design_space.paper_point("FSF"),
     "LQR Q3": design_space.paper_point("LQR Q3"),
-    "MPC 20 x 5 ms": {**design_space.paper_point("MPC"), "controller.horizon": 20, "controller.mpc_block": 5},
-    "MPC 40 x 10 ms": design_space.paper_point("MPC"),
+    "MPC 20 x 1 ms": _mpc(20, 1),
+    "MPC 40 x 10 ms": _mpc(40, 10),
+    "MPC 20 x 20 ms": _mpc(20, 20),
+    "MPC 10 x 40 ms": _mpc(10, 40),
 }
 ROA_STOP_TIME = 4.0
 ANGLES = (0.0, 0.4)
@@ -62,7 +71,7 @@ def solve_times():
 
 
 def balanced(design, angle, rate=0.0, engine="native"):
-    point = design_space.paper_point(design) if design in ("FSF", "LQR Q3") else ROA_DESIGNS[design]
+    point = ROA_DESIGNS[design]
     params = {k.removeprefix("controller."): v for k, v in point.items() if k.startswith("controller.")}
     run = simulate(design=point["design"], x0=(0, angle, 0, rate), stop_time=ROA_STOP_TIME, engine=engine,
                    controller_parameters={**params, "u_max": U_MAX})
@@ -111,19 +120,21 @@ def _figure(table, angles, rates, path):
     from matplotlib.patches import Patch
 
     cmap = ListedColormap(["#d62728", "#2ca02c"])
-    fig, axes = plt.subplots(1, len(ROA_DESIGNS), figsize=(4.2 * len(ROA_DESIGNS), 4.4), sharey=True)
-    for ax, label in zip(axes, ROA_DESIGNS):
+    fig, axes = plt.subplots(2, 3, figsize=(13, 8.4), sharex=True, sharey=True)
+    for ax, label in zip(axes.flat, ROA_DESIGNS):
         rows = table[table["meta.design"] == label]
         grid = rows["balanced"].to_numpy(dtype=float).reshape(len(angles), len(rates)).T
         ax.pcolormesh(design_space._edges(angles), design_space._edges(rates), grid, cmap=cmap, vmin=0, vmax=1)
         ax.set_title(f"{label}: {int(rows['balanced'].sum())} of {len(rows)} balanced", fontsize=10)
+    for ax in axes[-1]:
         ax.set_xlabel("initial pendulum angle theta2(0) (rad)")
-    axes[0].set_ylabel("initial pendulum rate omega2(0) (rad/s)")
+    for ax in axes[:, 0]:
+        ax.set_ylabel("initial pendulum rate omega2(0) (rad/s)")
     fig.legend(handles=[Patch(color="#2ca02c", label="balanced"), Patch(color="#d62728", label="fell")],
                loc="lower center", ncol=2, fontsize=9)
     fig.suptitle(f"Region of attraction at u_max = {U_MAX:g} V, arm at rest, within {ROA_STOP_TIME:g} s: the "
                  "clipped FSF and LQR Q3 against the MPC of Q3 (horizon x prediction step)", fontsize=10)
-    fig.tight_layout(rect=(0, 0.06, 1, 1))
+    fig.tight_layout(rect=(0, 0.04, 1, 1))
     fig.savefig(path, dpi=110)
     plt.close(fig)
 
