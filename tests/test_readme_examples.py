@@ -1,4 +1,5 @@
-"""The Python examples of README.md run as written (against the built FMUs)."""
+"""The Python examples of README.md and of the user guide (docs/guide.md) run as written
+(against the built FMUs)."""
 
 import re
 import subprocess
@@ -8,18 +9,21 @@ from pathlib import Path
 import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
-BLOCKS = re.findall(r"```python\n(.*?)```", (ROOT / "README.md").read_text(), flags=re.S)
+DOCUMENTS = ("README.md", "docs/guide.md")
+BLOCKS = [(doc, i, code) for doc in DOCUMENTS
+          for i, code in enumerate(re.findall(r"```python\n(.*?)```", (ROOT / doc).read_text(), flags=re.S))]
 
 
-def test_the_readme_has_python_examples():
-    assert len(BLOCKS) >= 3
+@pytest.mark.parametrize("doc", DOCUMENTS)
+def test_the_document_has_python_examples(doc):
+    assert sum(d == doc for d, _, _ in BLOCKS) >= 3
 
 
-@pytest.mark.parametrize("index", range(len(BLOCKS)))
-def test_readme_example_runs(index, tmp_path):
+@pytest.mark.parametrize(("doc", "index", "code"), BLOCKS, ids=[f"{d}-{i}" for d, i, _ in BLOCKS])
+def test_example_runs(doc, index, code, tmp_path):
     # Run in a scratch folder (examples write files), with dist/ paths made absolute.
-    code = BLOCKS[index].replace('"dist/', f'"{ROOT}/dist/')
+    code = code.replace('"dist/', f'"{ROOT}/dist/')
     done = subprocess.run(
         [sys.executable, "-c", code], cwd=tmp_path, capture_output=True, text=True, timeout=300
     )
-    assert done.returncode == 0, f"README example {index} failed:\n{code}\n{done.stderr}"
+    assert done.returncode == 0, f"{doc} example {index} failed:\n{code}\n{done.stderr}"

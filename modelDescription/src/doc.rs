@@ -145,25 +145,25 @@ pub fn variable_table_markdown(info: &ModelInfo) -> String {
     md
 }
 
-/// Checks that `readme` holds the current table of `info` between the lines
-/// `<!-- variables:NAME -->` and `<!-- /variables:NAME -->`.
-pub fn readme_table_is_current(readme: &str, info: &ModelInfo) -> Result<(), String> {
+/// Checks that `reference` (docs/reference.md) holds the current table of `info` between the
+/// lines `<!-- variables:NAME -->` and `<!-- /variables:NAME -->`.
+pub fn reference_table_is_current(reference: &str, info: &ModelInfo) -> Result<(), String> {
     let open = format!("<!-- variables:{} -->\n", info.model_identifier);
     let close = format!("<!-- /variables:{} -->", info.model_identifier);
-    let start = readme
+    let start = reference
         .find(&open)
-        .ok_or_else(|| format!("README lacks the marker {open}"))?
+        .ok_or_else(|| format!("docs/reference.md lacks the marker {open}"))?
         + open.len();
-    let end = readme[start..]
+    let end = reference[start..]
         .find(&close)
-        .ok_or_else(|| format!("README lacks the marker {close}"))?
+        .ok_or_else(|| format!("docs/reference.md lacks the marker {close}"))?
         + start;
-    if readme[start..end] == variable_table_markdown(info) {
+    if reference[start..end] == variable_table_markdown(info) {
         Ok(())
     } else {
         Err(format!(
-            "the variable table of {} in README.md is out of date; regenerate it with \
-             the packing binary's --readme-table flag (see README, Development)",
+            "the variable table of {} in docs/reference.md is out of date; regenerate it \
+             with the packing binary's --reference-table flag (see docs/reference.md)",
             info.model_identifier
         ))
     }

@@ -120,11 +120,11 @@ pub fn write_fmu_for(
 }
 
 /// Command line of the per-FMU packing binaries:
-/// `<bin> [--fmi3] --library PATH --out FILE.fmu [--xml FILE]`, or `<bin> --readme-table`.
+/// `<bin> [--fmi3] --library PATH --out FILE.fmu [--xml FILE]`, or `<bin> --reference-table`.
 /// `--fmi3` packs the FMI 3.0 FMU (the library must be the FMI 3.0 binary).
 pub fn cli(info: &ModelInfo) -> std::process::ExitCode {
     let args: Vec<String> = std::env::args().skip(1).collect();
-    if args.iter().any(|a| a == "--readme-table") {
+    if args.iter().any(|a| a == "--reference-table") {
         print!("{}", doc::variable_table_markdown(info));
         return std::process::ExitCode::SUCCESS;
     }

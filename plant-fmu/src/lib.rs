@@ -626,9 +626,9 @@ mod tests {
     }
 
     #[test]
-    fn the_readme_shows_the_current_variable_table() {
-        let readme = include_str!("../../README.md");
-        model_description::doc::readme_table_is_current(readme, &INFO).unwrap();
+    fn the_reference_shows_the_current_variable_table() {
+        let reference = include_str!("../../docs/reference.md");
+        model_description::doc::reference_table_is_current(reference, &INFO).unwrap();
     }
 
     #[test]
