@@ -91,7 +91,8 @@ def test_result_records_every_output_of_both_fmus(dlqr_q3, tmp_path):
     assert run.plant.dtype.names == ("theta1", "theta2", "omega1", "omega2", "tau1", "current", "energy",
                                      "u_applied", "theta1_meas", "theta2_meas")
     assert run.controller.dtype.names == ("u", "effort", "cost", "mode", "energy_error", "switch_time",
-                                          "theta1_hat", "theta2_hat", "omega1_hat", "omega2_hat")
+                                          "theta1_hat", "theta2_hat", "omega1_hat", "omega2_hat",
+                                          "qp_status", "qp_iterations", "qp_solve_time")
     assert set(run.controller["mode"]) == {1.0}  # strategy balance: always balancing
     assert len(run.time) == 10001 and run.time[-1] == 10.0
     np.testing.assert_allclose(np.diff(run.time), 1e-3, rtol=1e-9)

@@ -660,7 +660,7 @@ def check_non_finite(which, fmu_type, state, name, value):
         drive(inst, state, which)
         before = inst.serialized_now()
         status = inst.call("fmi2SetReal", vrs(inst.vr[name]), 1, reals(value))
-        if (which, name) in (("controller", "u_max"), ("plant", "u_sat")) and value == math.inf:
+        if (which, name) in (("controller", "u_max"), ("controller", "theta1_max"), ("plant", "u_sat")) and value == math.inf:
             assert status == OK, f"{name} = INF means no limit"
             return
         assert status == ERROR, f"{name} = {value}: status {status}"

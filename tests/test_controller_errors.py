@@ -155,7 +155,7 @@ def test_u_max_inf_is_accepted():
     assert error_lines(res["messages"]) == []
 
 
-@pytest.mark.parametrize("value", [5, 0, -1])
+@pytest.mark.parametrize("value", [6, 0, -1])
 def test_design_that_is_not_an_enumeration_item_is_rejected_at_set_integer(value):
     res = h.run_in_subprocess("failing_init_scenario", [("design", value)])
     assert res["set"] == [ERROR], res

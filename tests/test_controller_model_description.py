@@ -15,7 +15,8 @@ import controller_helpers as h
 INPUTS = ["theta1", "theta2", "omega1", "omega2", "theta1_ref"]
 # the estimate the control law uses (the state inputs with estimator = none)
 ESTIMATES = ["theta1_hat", "theta2_hat", "omega1_hat", "omega2_hat"]
-OUTPUTS = ["u", "effort", "cost", "mode", "energy_error", "switch_time"] + ESTIMATES
+MPC_OUTPUTS = ["qp_status", "qp_iterations", "qp_solve_time"]
+OUTPUTS = ["u", "effort", "cost", "mode", "energy_error", "switch_time"] + ESTIMATES + MPC_OUTPUTS
 CALCULATED = (
     [f"K{i}" for i in range(1, 5)]
     + [f"cl_re_{i}" for i in range(1, 5)]
@@ -23,7 +24,7 @@ CALCULATED = (
     + ["ctrb_rank", "ctrb_cond", "K_i"]
     + [f"L_{i}_{j}" for i in range(1, 5) for j in (1, 2)]
 )
-DESIGN_ITEMS = [("pole_placement", 1), ("lqr", 2), ("dlqr", 3), ("manual", 4)]
+DESIGN_ITEMS = [("pole_placement", 1), ("lqr", 2), ("dlqr", 3), ("manual", 4), ("mpc", 5)]
 
 
 @pytest.fixture(scope="module")
@@ -66,6 +67,8 @@ def test_u_depends_on_the_five_inputs_and_nothing_else(md):
     assert deps["effort"] == [] and deps["cost"] == []
     for name in ESTIMATES:  # the estimates at a sample are functions of the state inputs
         assert sorted(deps[name]) == sorted(INPUTS[:4])
+    for name in MPC_OUTPUTS:  # the MPC's QP at a sample is a function of the inputs, as u
+        assert sorted(deps[name]) == sorted(INPUTS)
 
 
 def test_initial_unknowns_are_the_outputs_and_the_calculated_parameters(md, xml):

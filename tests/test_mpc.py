@@ -92,6 +92,24 @@ def test_without_active_constraints_the_move_is_the_dlqr_move_in_closed_loop():
     assert np.max(np.abs(mpc.controller["u"])) > 1.0  # the loop does act
 
 
+@pytest.mark.parametrize("options", [
+    {"set_point": (0.3, 0.5)},
+    {"controller_parameters": {"estimator": "kalman"}},  # the MPC plans from the estimate
+    {"controller_parameters": {"estimator": "derivative_filter"}, "set_point": (-0.2, 0.3)},
+])
+def test_with_the_set_point_and_output_feedback_the_unconstrained_mpc_is_the_dlqr(options):
+    """The MPC takes the set-point and the estimators as the other designs do: with no active
+    bound, its u is the DLQR controller's at every sample."""
+    extra = dict(options.get("controller_parameters", {}))
+    common = dict(x0=(0, 0.02, 0, 0), stop_time=1.5, set_point=options.get("set_point"))
+    mpc = rip.simulate(design="mpc", controller_parameters={"u_max": 50.0, "theta1_max": 2.0, **extra}, **common)
+    dlqr = rip.simulate(design="dlqr", controller_parameters={"u_max": 50.0, **extra}, **common)
+    assert np.all(mpc.controller["qp_status"] == 1)
+    np.testing.assert_allclose(mpc.controller["u"], dlqr.controller["u"], rtol=0, atol=1e-9)
+    if "set_point" in options:
+        assert abs(mpc.plant["theta1"][-1] - options["set_point"][0]) < 0.05  # on its way to the set-point
+
+
 @pytest.mark.parametrize("theta1_max", [np.inf, 0.15])
 def test_with_active_constraints_the_first_move_is_the_independent_qp_optimum(theta1_max):
     """At 100 states over the region of interest: the FMU's u equals quadprog's optimum to 1e-6,

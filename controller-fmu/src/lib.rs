@@ -25,7 +25,7 @@ use model_description::{
     Variable, declare_variables,
     units::*,
 };
-use mpc::{QP_STATUS, SampleMove};
+use mpc::SampleMove;
 use nalgebra::Complex;
 use pendulum::Params;
 use pendulum_variables::{self as physics, ParamRefs};
@@ -270,9 +270,9 @@ declare_variables! {
         .describe("MPC: a predicted violation s (rad) of theta1_max costs slack_penalty (s + s^2) per step");
     qp_max_iterations = Variable::integer(Parameter, Fixed).start_integer(100)
         .describe("MPC: interior-point iterations per sample; a QP not solved in them falls back to the DLQR move limited to +-u_max");
-    qp_status = Variable::enumeration(&QP_STATUS, Output, Discrete)
+    qp_status = Variable::integer(Output, Discrete)
         .depends_on(&["theta1", "theta2", "omega1", "omega2", "theta1_ref"])
-        .describe("MPC: how the move of the last sample was found, held between samples");
+        .describe("MPC: how the last sample's move was found: 0 no MPC move, 1 unconstrained (the DLQR move keeps every bound, no QP), 2 QP solved, 3 fallback (QP not solved: the DLQR move limited to +-u_max, warning logged); held between samples");
     qp_iterations = Variable::integer(Output, Discrete)
         .depends_on(&["theta1", "theta2", "omega1", "omega2", "theta1_ref"])
         .describe("MPC: interior-point iterations of the last sample's QP (0 without a QP)");
@@ -528,10 +528,10 @@ impl Controller {
     /// and held QP outputs a sample can leave.
     fn check_mpc_record(&mut self) -> Result<(), String> {
         let (status, iterations, time) = self.held_qp;
-        if !(0..=3).contains(&status)
+        if !(mpc::NONE..=mpc::FALLBACK).contains(&status)
             || iterations < 0
             || !(time.is_finite() && time >= 0.0)
-            || (self.mpc.is_none() && (status, iterations, time) != (0, 0, 0.0))
+            || (self.mpc.is_none() && (status, iterations, time) != (mpc::NONE, 0, 0.0))
         {
             return Err(format!(
                 "qp_status, qp_iterations, qp_solve_time = {status}, {iterations}, {} in the \
@@ -727,7 +727,7 @@ impl Model for Controller {
             held_estimate: [0.0; 4],
             mpc: None,
             last_move: None,
-            held_qp: (0, 0, 0.0),
+            held_qp: (mpc::NONE, 0, 0.0),
         }
     }
 
@@ -821,7 +821,7 @@ impl Model for Controller {
                 let m = self.mpc_move(v);
                 (m.status, m.iterations as i32, m.solve_time)
             }
-            (_, true, _) => (0, 0, 0.0),
+            (_, true, _) => (mpc::NONE, 0, 0.0),
             _ => self.held_qp,
         };
         v.set_integer(Var::qp_status, qp.0);
@@ -869,7 +869,7 @@ impl Model for Controller {
         }
         self.mpc = mpc::prepare(v, &input, u_max)?;
         self.last_move = None;
-        self.held_qp = (0, 0, 0.0);
+        self.held_qp = (mpc::NONE, 0, 0.0);
         self.estimator_state = EstimatorState::new(
             self.output_feedback
                 .map_or([0.0; 4], |o| o.estimator.initial_estimate),
@@ -901,7 +901,7 @@ impl Model for Controller {
         let absolute = |t: f64| start_time + t;
         let u = v.real(Var::u);
         if self.is_sample_instant() {
-            if v.integer(Var::qp_status) == 3
+            if v.integer(Var::qp_status) == mpc::FALLBACK
                 && let Some(m) = &self.last_move
             {
                 log.warning(&format!(

@@ -10,7 +10,6 @@
 use crate::Var;
 use crate::design::{DesignInput, Method, g};
 use fmu_core::Values;
-use model_description::{EnumItem, EnumType};
 use nalgebra::DMatrix;
 use predictive_control::{Mpc, Problem, Status};
 use serde::{Deserialize, Serialize};
@@ -19,32 +18,14 @@ use state_feedback as sf;
 /// Largest horizon: the condensed QP is dense, its set-up grows as N^3.
 pub const MAX_HORIZON: i32 = 1000;
 
-pub const QP_STATUS: EnumType = EnumType {
-    name: "QpStatus",
-    description: "How the MPC found the move of the last sample",
-    items: &[
-        EnumItem {
-            name: "none",
-            value: 0,
-            description: "no MPC move (design is not mpc, the swing-up law is acting, or no sample yet)",
-        },
-        EnumItem {
-            name: "unconstrained",
-            value: 1,
-            description: "the DLQR sequence keeps every bound over the horizon: it is the optimum, no QP solved",
-        },
-        EnumItem {
-            name: "solved",
-            value: 2,
-            description: "the QP was solved",
-        },
-        EnumItem {
-            name: "fallback",
-            value: 3,
-            description: "the QP was not solved: the DLQR move limited to +-u_max was applied (warning logged)",
-        },
-    ],
-};
+/// Values of the output `qp_status` (an Integer, as `mode`: an Enumeration output is more
+/// than some co-simulation engines read, libcosim's SSP parser among them).
+pub const NONE: i32 = 0;
+/// The DLQR sequence keeps every bound over the horizon: it is the optimum, no QP solved.
+pub const UNCONSTRAINED: i32 = 1;
+pub const SOLVED: i32 = 2;
+/// The QP was not solved: the DLQR move limited to +-u_max was applied (warning logged).
+pub const FALLBACK: i32 = 3;
 
 /// The move of a sample and its solve, kept so that a state is computed once and an FMU
 /// state restores exactly the values the run had.
@@ -53,7 +34,7 @@ pub struct SampleMove {
     /// The state the move is for (`x_hat - x_ref`), bit for bit.
     pub state: [f64; 4],
     pub u: f64,
-    /// [`QP_STATUS`] value.
+    /// `qp_status`: [`UNCONSTRAINED`], [`SOLVED`] or [`FALLBACK`].
     pub status: i32,
     pub iterations: u32,
     /// Wall-clock seconds the move took (the rollout check and the QP).
@@ -77,9 +58,9 @@ pub fn solve(mpc: &mut Mpc, state: [f64; 4]) -> SampleMove {
     let m = mpc.first_move(&state);
     let solve_time = start.elapsed().as_secs_f64();
     let (status, failure) = match m.status {
-        Status::Unconstrained => (1, None),
-        Status::Solved => (2, None),
-        Status::Failed(why) => (3, Some(why)),
+        Status::Unconstrained => (UNCONSTRAINED, None),
+        Status::Solved => (SOLVED, None),
+        Status::Failed(why) => (FALLBACK, Some(why)),
     };
     SampleMove {
         state,
@@ -95,10 +76,10 @@ pub fn solve(mpc: &mut Mpc, state: [f64; 4]) -> SampleMove {
 pub fn as_move(m: &SampleMove) -> predictive_control::Move {
     predictive_control::Move {
         u: m.u,
-        status: match (m.status, &m.failure) {
-            (1, _) => Status::Unconstrained,
-            (2, _) => Status::Solved,
-            (_, why) => Status::Failed(why.clone().unwrap_or_default()),
+        status: match m.status {
+            UNCONSTRAINED => Status::Unconstrained,
+            SOLVED => Status::Solved,
+            _ => Status::Failed(m.failure.clone().unwrap_or_default()),
         },
         iterations: m.iterations,
     }

@@ -18,7 +18,7 @@ def test_a_refused_step_is_printed_short(step, shown):
     assert f"step = {shown}" in done.stderr and len(done.stderr) < 300, done.stderr
 
 
-@pytest.mark.parametrize("option, value, shown", [("--stop-time", "-1", "stop time"), ("--step", "-0.001", "step"),
+@pytest.mark.parametrize("option, value, shown", [("--stop-time", "-1", "stop_time"), ("--step", "-0.001", "step"),
                                                   ("--start-time", "-5", None)])
 def test_a_negative_time_is_a_value_with_the_masters_own_verdict(option, value, shown):
     """A negative number after a time option is that option's value (not "an unexpected
