@@ -1262,15 +1262,27 @@ mod tests {
         );
     }
 
+    type Forge = Box<dyn FnOnce(&mut fmu_core::snapshot::Body<SavedController>)>;
+
+    /// Each forged state is refused with its reason in the message.
+    fn assert_refused(inst: &mut fmu_core::Instance<Controller>, cases: Vec<(&str, Forge)>) {
+        let mut unexplained = Vec::new();
+        for (reason, forge) in cases {
+            let why = fmu_core::fmu_states::forgery_refusal(inst, forge);
+            if !why.contains(reason) {
+                unexplained.push(format!("expected \"{reason}\" in: {why}"));
+            }
+        }
+        assert!(unexplained.is_empty(), "{unexplained:#?}");
+    }
+
     /// Forged FMU states (checksum recomputed) that a run cannot
     /// produce are refused, naming what is wrong, and change nothing.
     #[test]
     fn forged_fmu_states_are_refused() {
-        use fmu_core::fmu_states::forgery_refusal;
         use fmu_core::{MachineState, Value};
         let mut inst = fmu_core::fmu_states::instance_for_tests::<Controller>(true);
-        type Forge = Box<dyn FnOnce(&mut fmu_core::snapshot::Body<SavedController>)>;
-        let cases: [(&str, Forge); 12] = [
+        let cases: Vec<(&str, Forge)> = vec![
             (
                 "effort = -1 is negative",
                 Box::new(|b| b.model.effort = -1.0),
@@ -1318,21 +1330,14 @@ mod tests {
                 }),
             ),
         ];
-        let mut unexplained = Vec::new();
-        for (reason, forge) in cases {
-            let why = forgery_refusal(&mut inst, forge);
-            if !why.contains(reason) {
-                unexplained.push(format!("expected \"{reason}\" in: {why}"));
-            }
-        }
-        assert!(unexplained.is_empty(), "{unexplained:#?}");
+        assert_refused(&mut inst, cases);
         assert!(inst.fmu_states.is_empty());
     }
 
     /// An MPC instance at a sample with an active QP: forged records of its move are refused.
     #[test]
     fn forged_mpc_records_are_refused() {
-        use fmu_core::fmu_states::{forgery_refusal, instance_for_tests};
+        use fmu_core::fmu_states::instance_for_tests;
         use fmu_core::{Status, Value};
         use model_description::ValueType;
         let mut inst = instance_for_tests::<Controller>(false);
@@ -1364,8 +1369,7 @@ mod tests {
             inst.state.model.last_move.as_ref().map(|m| m.status),
             Some(2)
         );
-        type Forge = Box<dyn FnOnce(&mut fmu_core::snapshot::Body<SavedController>)>;
-        let cases: [(&str, Forge); 5] = [
+        let cases: Vec<(&str, Forge)> = vec![
             (
                 "is not the one the controller computes",
                 Box::new(|b| b.model.last_move.as_mut().unwrap().u *= 0.5),
@@ -1387,13 +1391,6 @@ mod tests {
                 Box::new(|b| b.model.held_qp.2 = f64::NAN),
             ),
         ];
-        let mut unexplained = Vec::new();
-        for (reason, forge) in cases {
-            let why = forgery_refusal(&mut inst, forge);
-            if !why.contains(reason) {
-                unexplained.push(format!("expected \"{reason}\" in: {why}"));
-            }
-        }
-        assert!(unexplained.is_empty(), "{unexplained:#?}");
+        assert_refused(&mut inst, cases);
     }
 }
