@@ -149,6 +149,7 @@ def test_design_space_scenario_writes_the_three_analyses(tmp_path, capsys):
     text = (out / "report.md").read_text()
     for title in ("Energy against speed", "Region of attraction", "Robustness", "Wall time"):
         assert f"## {title}" in text
+    assert "Scale 0.01 of the full grids" in text and "maps of 2 x 2 per design" in text
     import pandas as pd
 
     robust = pd.read_csv(out / "robustness.csv")
@@ -212,3 +213,21 @@ def test_native_engine_sweep_equals_the_fmpy_sweep(swept):
     numeric = [c for c in swept.columns if c not in ("engine", "status", "meta.label", "design", "ordering")]
     for col in numeric:
         np.testing.assert_array_equal(native[col].astype(float), swept[col].astype(float), err_msg=col)
+
+
+def test_the_design_space_report_states_its_scale_and_grids():
+    """The report says which grids the scale chose, so the region-of-attraction figures can be
+    read with their resolution."""
+    from types import SimpleNamespace
+
+    from rip import design_space as ds
+
+    args = SimpleNamespace(scale=0.25, analyses=list(ds.ANALYSES))
+    text = "\n".join(ds.grid_lines(args))
+    g = ds.grid_sizes(0.25)
+    assert "Scale 0.25" in text and f"maps of {g['map']} x {g['map']}" in text
+    assert f"{g['samples']} plants per design" in text
+    assert f"{g['q1'] * g['q2'] * g['r']} LQR designs" in text
+    assert g["map"] == 10 and g["samples"] == 250  # the scale's square root per map axis, its share of samples
+    full = ds.grid_sizes(1.0)
+    assert (full["map"], full["samples"], full["q1"] * full["q2"] * full["r"]) == (20, 1000, 448)

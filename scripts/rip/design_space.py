@@ -40,6 +40,7 @@ ROA_DESIGNS = ("FSF", "LQR Q3", "MPC")
 MPC_HORIZON, MPC_BLOCK = 10, 40
 ROA_STOP_TIME = 5.0  # s: a pendulum that is caught settles within 3 s; one that is not has fallen by then
 ROA_RATE_U_MAX = 6.0  # V: the voltage limit of the angle-against-rate map
+ROA_ANGLES, ROA_RATES, ROA_LIMITS = (0.05, 1.2), (-6.0, 6.0), (0.5, 30.0)  # rad, rad/s, V: the maps' ranges
 MARKERS = {"FSF": "s", "LQR Q1": "^", "LQR Q2": "D", "LQR Q3": "*"}
 
 
@@ -67,6 +68,32 @@ def _n(full, scale, least=2):
 def _axis(full, scale):
     """Points along one axis of a 2-D grid scaled to `scale` of its full size."""
     return _n(full, math.sqrt(scale))
+
+
+def grid_sizes(scale):
+    """The number of points along each grid of the three analyses at `scale` of the full size."""
+    side = scale ** (1 / 3)
+    return {"q1": _n(8, side), "q2": _n(7, side), "r": _n(8, side), "radius": _axis(20, scale),
+            "damping": _axis(20, scale), "map": _axis(20, scale), "samples": _n(1000, scale)}
+
+
+def grid_lines(args):
+    """What the scale chose, for the report: every grid and its resolution."""
+    g = grid_sizes(args.scale)
+    n = g["map"]
+    lines = [f"Scale {args.scale:g} of the full grids (`--scale`; 1 is the full size):", ""]
+    if "energy" in args.analyses:
+        lines.append(f"- energy: {g['q1']} x {g['q2']} x {g['r']} = {g['q1'] * g['q2'] * g['r']} LQR designs "
+                     f"(q1, q2, R log-spaced) and {g['radius']} x {g['damping']} = {g['radius'] * g['damping']} "
+                     "pole placements, and the paper's four;")
+    if "attraction" in args.analyses:
+        lines.append(f"- region of attraction: maps of {n} x {n} per design; theta2(0) from {ROA_ANGLES[0]:g} to "
+                     f"{ROA_ANGLES[1]:g} rad in steps of {np.ptp(ROA_ANGLES) / (n - 1):.3g} rad, omega2(0) from "
+                     f"{ROA_RATES[0]:g} to {ROA_RATES[1]:g} rad/s in steps of {np.ptp(ROA_RATES) / (n - 1):.3g} rad/s, "
+                     f"{n} voltage limits log-spaced from {ROA_LIMITS[0]:g} to {ROA_LIMITS[1]:g} V;")
+    if "robustness" in args.analyses:
+        lines.append(f"- robustness: {g['samples']} plants per design.")
+    return lines + [""]
 
 
 def paper_point(label):
@@ -114,8 +141,8 @@ def _balanced(table):
 def energy_points(args):
     """LQR (q1, q2, R) and pole-placement (radius, damping) designs, and the paper's four."""
     common = _common(args)
-    side = args.scale ** (1 / 3)
-    n_q1, n_q2, n_r = _n(8, side), _n(7, side), _n(8, side)
+    g = grid_sizes(args.scale)
+    n_q1, n_q2, n_r = g["q1"], g["q2"], g["r"]
     lqr = []
     for q1 in np.logspace(0, 3, n_q1):
         for q2 in np.logspace(0, 3, n_q2):
@@ -124,7 +151,7 @@ def energy_points(args):
                             "controller.q4": 1.0, "controller.r": r, "meta.family": "LQR", "meta.paper": ""})
     lqr += [{**paper_point(label), "meta.family": "LQR", "meta.paper": label} for label in PAPER_DESIGNS[1:]]
     pp = []
-    n_w, n_z = _axis(20, args.scale), _axis(20, args.scale)
+    n_w, n_z = g["radius"], g["damping"]
     for radius in np.logspace(np.log10(1.0), np.log10(12.0), n_w):
         for zeta in np.linspace(0.35, 0.95, n_z):
             point = {"design": "pole_placement", "meta.family": "pole placement", "meta.paper": "",
@@ -217,10 +244,10 @@ def energy_summary(table):
 
 def attraction_points(args):
     common = {**_common(args), "stop_time": min(args.stop_time, ROA_STOP_TIME)}
-    n = _axis(20, args.scale)
-    angles = np.linspace(0.05, 1.2, n)
-    limits = np.logspace(np.log10(0.5), np.log10(30.0), n)
-    rates = np.linspace(-6.0, 6.0, n)
+    n = grid_sizes(args.scale)["map"]
+    angles = np.linspace(*ROA_ANGLES, n)
+    limits = np.logspace(*np.log10(ROA_LIMITS), n)
+    rates = np.linspace(*ROA_RATES, n)
     points = []
     for label in ROA_DESIGNS:
         design = {**common, **paper_point(label), "meta.design": label}
@@ -308,7 +335,7 @@ def attraction_summary(table):
 def robustness_points(args):
     common = _common(args)
     rng = np.random.default_rng(args.seed)
-    n = _n(1000, args.scale)
+    n = grid_sizes(args.scale)["samples"]
     # the same plants for every design (common random numbers): the designs differ, not the draws
     factors = rng.uniform(1 - SPREAD, 1 + SPREAD, size=(n, len(UNCERTAIN)))
     points = []
@@ -401,7 +428,7 @@ def main(args):
     out = Path(args.out) / "design-space"
     out.mkdir(parents=True, exist_ok=True)
     start = time.perf_counter()
-    sections, timings, md = [], [], ["# Design space: sweeps on Dask", ""]
+    sections, timings, md = [], [], ["# Design space: sweeps on Dask", "", *grid_lines(args)]
     with dask_client(args.scheduler, args.workers) as args.client:
         results = [(name, *RUNNERS[name](args, out)) for name in args.analyses]
     for name, table, summary, figures, t in results:
