@@ -114,11 +114,24 @@ def test_parameters_by_name_reach_the_fmus():
     assert abs(run.calculated["plant.A_3_3"] + 0.0526713) > 1e-3  # friction entered the linearization
 
 
+@pytest.mark.parametrize("engine", ["fmpy", "native"])
+def test_an_unknown_name_is_the_same_error_on_both_engines_with_the_closest_names(engine):
+    """A misspelt parameter: UnknownVariable (a SimulationError and a KeyError) on either engine,
+    naming the component, the name and the closest names it has, or all of them."""
+    with pytest.raises(master.UnknownVariable) as e:
+        rip.simulate(controller_parameters={"q9": 1.0}, stop_time=0.01, engine=engine)
+    assert isinstance(e.value, master.SimulationError) and isinstance(e.value, KeyError)
+    assert str(e.value).startswith("controller has no parameter or input 'q9': did you mean q1 or q2 or q3 or q4?")
+    with pytest.raises(master.UnknownVariable, match="its parameters and inputs are .*theta2_0") as e:
+        rip.simulate(plant_parameters={"zzzz": 1.0}, stop_time=0.01, engine=engine)
+    assert str(e.value).startswith("plant has no parameter or input 'zzzz'")
+
+
 def test_bad_parameters_fail_with_the_fmu_log():
     with pytest.raises(master.SimulationError, match="initialize controller") as e:
         rip.simulate(design="lqr", r=-1.0, stop_time=0.01)
     assert "r" in str(e.value).split("\n", 1)[1]  # the FMU's own message follows
-    with pytest.raises(KeyError, match="no variable 'nonsense'"):
+    with pytest.raises(KeyError, match="no parameter or input 'nonsense'"):
         rip.simulate(plant_parameters={"nonsense": 1}, stop_time=0.01)
     with pytest.raises(ValueError, match="calculatedParameter"):
         rip.simulate(controller_parameters={"K1": 1}, stop_time=0.01)

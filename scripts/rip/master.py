@@ -38,6 +38,7 @@ they are read right after the step, as fmpy does (before the new u arrives).
 """
 
 import atexit
+import difflib
 import shutil
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -82,6 +83,23 @@ ENGINES = ("fmpy", "native")
 
 class SimulationError(RuntimeError):
     """An FMI call failed; the message carries the FMU's log."""
+
+
+class UnknownVariable(SimulationError, KeyError):
+    """A parameter or input name an FMU does not have; both engines raise it (a KeyError too,
+    as a missing name is)."""
+
+    def __str__(self):
+        return str(self.args[0])
+
+
+def unknown_variable(component, name, settable):
+    """The error for `component.name`, with the closest of the names it has (its parameters and
+    inputs, `settable`), or all of them when none is close."""
+    close = sorted(difflib.get_close_matches(name, settable, n=4, cutoff=0.5))
+    hint = (f"did you mean {' or '.join(close)}?" if close
+            else f"its parameters and inputs are {', '.join(sorted(settable))}")
+    return UnknownVariable(f"{component} has no parameter or input {name!r}: {hint}")
 
 
 class StepRefused(SimulationError):
@@ -198,7 +216,8 @@ class Instance:
     def set_start(self, name, value):
         """Set a parameter or input by name before initialization, by its FMI type."""
         if name not in self.file.variables:
-            raise KeyError(f"{self.file.model_description.modelName} has no variable {name!r}")
+            settable = [n for n, v in self.file.variables.items() if v.causality in ("parameter", "input")]
+            raise unknown_variable(self.name, name, settable)
         var = self.file.variables[name]
         if var.causality not in ("parameter", "input"):
             raise ValueError(f"{self.name}.{name} is a {var.causality}, not a parameter or input")

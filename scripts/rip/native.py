@@ -16,7 +16,7 @@ import fmpy
 import numpy as np
 
 from .master import (CONNECTIONS, CONTROLLER_FMU, ORDERINGS, PLANT_FMU, REFERENCE_CONNECTIONS, STATUS_NAMES, Result,
-                     SimulationError, StepRefused, _to_structured, scenario)
+                     SimulationError, StepRefused, _to_structured, scenario, unknown_variable)
 
 try:
     import rip_cosim
@@ -61,6 +61,8 @@ class Loop:
         except rip_cosim.CosimError as e:
             raise SimulationError(str(e)) from e
         self.outputs = {c: self.system.variables(c, "output") for c in self.components}
+        self.settable = {c: set(self.system.variables(c, "parameter")) | set(self.system.variables(c, "input"))
+                         for c in self.components}
         # Read after initialization, as the fmpy master: every calculated parameter (of every
         # component), then every parameter (of the plant and the controller).
         self.calculated_names = [f"{c}.{n}" for c in self.components
@@ -112,9 +114,9 @@ class Loop:
         reference_values = dict(reference_parameters or {})
         run = dict(plant_values=plant_values, controller_values=controller_values, stop_time=stop_time, step=step,
                    ordering=ordering, start_time=start_time, set_point=set_point, reference_values=reference_values)
+        parameters = self._checked(_parameters(plant_values, controller_values, reference_values))
         try:
-            raw = self.system.run(stop_time, step, ordering, start_time,
-                                  parameters=_parameters(plant_values, controller_values, reference_values),
+            raw = self.system.run(stop_time, step, ordering, start_time, parameters=parameters,
                                   after_init=self.after_init, step_inputs=steps)
         except rip_cosim.StepError as e:
             raise _refused(e.partial, e, self._result(e.partial, **run)) from e
@@ -142,8 +144,8 @@ class Loop:
             plant_values, controller_values = scenario(**s)
             values.append((plant_values, controller_values))
         try:
-            raws = self.system.run_batch([_parameters(p, c) for p, c in values], stop_time, step, ordering,
-                                         start_time, after_init=self.after_init,
+            raws = self.system.run_batch([self._checked(_parameters(p, c)) for p, c in values], stop_time, step,
+                                         ordering, start_time, after_init=self.after_init,
                                          record=None if record is None else list(record))
         except rip_cosim.CosimError as e:
             raise SimulationError(str(e)) from e
@@ -158,6 +160,13 @@ class Loop:
                 raise error
             results.append(error)
         return results
+
+    def _checked(self, parameters):
+        """The parameters, each name one its component has (else the error the fmpy engine raises)."""
+        for component, name, _ in parameters:
+            if name not in self.settable[component]:
+                raise unknown_variable(component, name, self.settable[component])
+        return parameters
 
     def _result(self, raw, plant_values, controller_values, stop_time, step, ordering, start_time, set_point=None,
                 reference_values=None):
