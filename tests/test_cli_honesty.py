@@ -198,3 +198,14 @@ def test_the_fmus_warnings_reach_the_report(tmp_path, capsys):
     for text in (out, md):
         assert "p1 = 1+1j, p2 = 1-1j are not in the open left half plane" in text
     assert "## What went wrong or differs" in md
+
+
+def test_the_usage_names_the_command_that_was_called(capsys, monkeypatch):
+    """python -m rip --help shows 'python -m rip'; ./scripts/run (which sets RIP_PROG) shows itself."""
+    monkeypatch.delenv("RIP_PROG", raising=False)
+    with pytest.raises(SystemExit):
+        cli.main(["--help"])
+    assert capsys.readouterr().out.startswith("usage: python -m rip")
+    done = subprocess.run([str(rip.master.ROOT / "scripts" / "run"), "--help"], capture_output=True, text=True,
+                          timeout=120)
+    assert done.returncode == 0 and done.stdout.startswith("usage: ./scripts/run"), done.stdout[:200]

@@ -2,6 +2,7 @@
 
 import argparse
 import math
+import os
 import re
 import sys
 from collections.abc import Callable
@@ -90,8 +91,8 @@ DESIGN_OPTIONS = (
 MPC_DEFAULT_U_MAX = 6.0
 
 
-def parse_args(argv):
-    p = argparse.ArgumentParser(prog="./scripts/run", description=DESCRIPTION, epilog=EXAMPLES,
+def parse_args(argv, prog="python -m rip"):
+    p = argparse.ArgumentParser(prog=prog, description=DESCRIPTION, epilog=EXAMPLES,
                                 formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--scenario", choices=SCENARIOS, default="paper",
                    help="what to run: " + "; ".join(f"{name}: {s.help}" for name, s in SCENARIOS.items()))
@@ -274,14 +275,16 @@ SCENARIOS = {
 SUBCOMMANDS = ("identify", "validate", "synthesize")
 
 
-def main(argv=None):
+def main(argv=None, prog=None):
+    """The command line; `prog` is how it was called (scripts/run says so through RIP_PROG)."""
+    prog = prog or os.environ.get("RIP_PROG", "python -m rip")
     argv = sys.argv[1:] if argv is None else list(argv)
     if argv and argv[0] in SUBCOMMANDS:
         from . import identify
 
         return identify.main(argv)
-    args = parse_args(argv)
-    args.command = " ".join(["./scripts/run", *argv])
+    args = parse_args(argv, prog)
+    args.command = " ".join([prog, *argv])
     status = 0
     try:
         text = SCENARIOS[args.scenario].run(args)
@@ -302,8 +305,8 @@ def main(argv=None):
 
 def main_entry():
     """The `rip` console script of the installed package."""
-    sys.exit(main())
+    sys.exit(main(prog=os.environ.get("RIP_PROG", "rip")))
 
 
 if __name__ == "__main__":
-    main_entry()
+    sys.exit(main())
