@@ -189,6 +189,20 @@ def test_cli_runs_the_ssp_with_set_values(tmp_path, loop):
         np.testing.assert_array_equal(data[:, j], cols[name], err_msg=name)  # exact decimal round trip
 
 
+def test_cli_writes_whole_number_outputs_as_whole_numbers():
+    """Integer outputs (the controller's mode and qp_status) are written as 1, not 1.0; Real ones
+    keep their round-trip form."""
+    done = subprocess.run([str(CLI), "run", str(ssp.SSP), "--stop-time", "0.002", "--step", "1e-3",
+                           "--record", "controller.mode", "--record", "controller.qp_status", "--record",
+                           "controller.u"], capture_output=True, text=True, check=False)
+    assert done.returncode == 0, done.stderr
+    lines = done.stdout.splitlines()
+    assert lines[0] == "time,controller.mode,controller.qp_status,controller.u"
+    for line in lines[1:]:
+        time, mode, status, u = line.split(",")
+        assert (mode, status) == ("1", "0") and "." in u and "." in time
+
+
 def test_cli_errors_name_the_component_and_variable(tmp_path):
     def run(*args):
         return subprocess.run([str(CLI), "run", str(ssp.SSP), "--stop-time", "1", "--step", "1e-3", *args],

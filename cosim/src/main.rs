@@ -122,18 +122,19 @@ fn run(
             eprintln!("{message}");
         }
     }
+    let whole = system.whole_number_columns(&run.recording.columns);
     let written = match &output {
         Some(path) => {
             let file =
                 std::fs::File::create(path).map_err(|e| format!("{}: {e}", path.display()))?;
             run.recording
-                .write_csv(std::io::BufWriter::new(file))
+                .write_csv_typed(std::io::BufWriter::new(file), &whole)
                 .map_err(|e| format!("{}: {e}", path.display()))?;
             path.display().to_string()
         }
         None => {
             run.recording
-                .write_csv(std::io::stdout().lock())
+                .write_csv_typed(std::io::stdout().lock(), &whole)
                 .map_err(|e| e.to_string())?;
             "standard output".into()
         }

@@ -282,6 +282,20 @@ impl System {
         self.components.iter().find(|c| c.name == name)
     }
 
+    /// For each recorded column (`component.variable`), whether its variable holds whole
+    /// numbers (Integer, Boolean, Enumeration).
+    pub fn whole_number_columns(&self, columns: &[String]) -> Vec<bool> {
+        columns
+            .iter()
+            .map(|column| {
+                column
+                    .split_once('.')
+                    .and_then(|(c, v)| self.component(c)?.fmu.model_description.variable(v))
+                    .is_some_and(|v| v.var_type != VarType::Real)
+            })
+            .collect()
+    }
+
     pub(crate) fn locate(&self, name: &str, what: &str) -> Result<(usize, usize), Error> {
         let (component, variable) = name.split_once('.').ok_or_else(|| {
             Error::Settings(format!("{what} {name:?}: must be component.variable"))
@@ -915,13 +929,27 @@ impl Recording {
     }
 
     /// CSV with a `time` column first; values in their shortest exact form.
-    pub fn write_csv(&self, mut out: impl std::io::Write) -> std::io::Result<()> {
+    pub fn write_csv(&self, out: impl std::io::Write) -> std::io::Result<()> {
+        self.write_csv_typed(out, &vec![false; self.columns.len()])
+    }
+
+    /// The CSV with the columns flagged in `whole` (Integer, Boolean, Enumeration variables)
+    /// written as whole numbers (`1`, not `1.0`); the values are exact in f64.
+    pub fn write_csv_typed(
+        &self,
+        mut out: impl std::io::Write,
+        whole: &[bool],
+    ) -> std::io::Result<()> {
         writeln!(out, "time,{}", self.columns.join(","))?;
         let n = self.columns.len();
         for (i, t) in self.time.iter().enumerate() {
             write!(out, "{t:?}")?;
-            for v in &self.values[i * n..(i + 1) * n] {
-                write!(out, ",{v:?}")?;
+            for (v, whole) in self.values[i * n..(i + 1) * n].iter().zip(whole) {
+                if *whole {
+                    write!(out, ",{}", *v as i64)?;
+                } else {
+                    write!(out, ",{v:?}")?;
+                }
             }
             writeln!(out)?;
         }
