@@ -209,3 +209,16 @@ def test_the_usage_names_the_command_that_was_called(capsys, monkeypatch):
     done = subprocess.run([str(rip.master.ROOT / "scripts" / "run"), "--help"], capture_output=True, text=True,
                           timeout=120)
     assert done.returncode == 0 and done.stdout.startswith("usage: ./scripts/run"), done.stdout[:200]
+
+
+def test_the_engine_option_is_honoured_or_refused(tmp_path, capsys):
+    """--engine native runs a --design run on the native master (the same numbers as fmpy, and
+    the report says which engine ran); the scenarios that only run on fmpy refuse it."""
+    code, md, rows = _run(tmp_path / "native", "--design", "dlqr", "--engine", "native", "--stop-time", "1")
+    assert code == 0 and "co-simulation engine: native" in md and "native engine" in md
+    code, _, rows_fmpy = _run(tmp_path / "fmpy", "--design", "dlqr", "--stop-time", "1")
+    same = [k for k in rows_fmpy[0] if k.startswith(("theta", "effort", "cost", "peak"))]
+    assert same and all(rows[0][k] == rows_fmpy[0][k] for k in same)
+    for scenario in ("swing-up", "tracking", "hardware"):
+        err = _refused(capsys, "--scenario", scenario, "--engine", "native")
+        assert "--engine is for paper, design-space" in err and scenario in err

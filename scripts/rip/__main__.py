@@ -10,7 +10,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from . import experiment, paper, report
-from .master import DESIGNS, ORDERINGS, ROOT, SimulationError
+from .master import DESIGNS, ENGINES, ORDERINGS, ROOT, SimulationError
 
 DESCRIPTION = """\
 Closed loop of the rotary inverted pendulum FMUs (plant + state-feedback controller).
@@ -87,6 +87,8 @@ DESIGN_OPTIONS = (
     ("--r", "r", ("lqr", "dlqr", "mpc"), "does not change the gain; it only weights the controller's cost output"),
     ("--horizon", "horizon", ("mpc",), None),
 )
+# The scenarios that run on either engine (--engine); the others run on fmpy.
+ENGINE_SCENARIOS = ("paper", "design-space")
 # The voltage limit of a --design mpc run on a rig without one (the design-space scenario's).
 MPC_DEFAULT_U_MAX = 6.0
 
@@ -117,6 +119,10 @@ def parse_args(argv, prog="python -m rip"):
                    help="gauss-seidel (no extra delay, default), jacobi (fmpy's SSP master: one step late, "
                         "connectors from 0) or jacobi-ivp (Ecos and libcosim: one step late, connectors "
                         "from the initialized outputs)")
+    p.add_argument("--engine", choices=ENGINES,
+                   help="co-simulation engine of the paper's experiment, --design runs (default fmpy) and "
+                        "--scenario design-space (default native where built): fmpy or native (the Rust master, "
+                        "the same numbers bit for bit)")
     p.add_argument("--rig", metavar="NAME|FILE.ssv",
                    help="a rig preset (paper, qube-servo-2, qube-servo-3, srv02-rotpen) or a .ssv parameter set: "
                         "the plant and the controller's design model alike, with the rig's voltage limit; --set "
@@ -133,6 +139,9 @@ def parse_args(argv, prog="python -m rip"):
         p.error(f"--design runs one scenario of its own: it does not combine with --scenario {args.scenario}")
     if args.design is None and any(v is not None for v in (args.poles, args.q, args.r, args.gains, args.horizon)):
         p.error("--poles, --q, --r, --gains and --horizon choose one scenario: give --design too")
+    if args.engine is not None and args.scenario not in ENGINE_SCENARIOS:
+        p.error(f"--engine is for {', '.join(ENGINE_SCENARIOS)} (with --design runs); --scenario {args.scenario} "
+                "runs on fmpy")
     if args.ref is not None and args.ref[1] >= args.stop_time:
         p.error(f"--ref {args.ref[0]:g}@{args.ref[1]:g}: the set-point step at {args.ref[1]:g} s is not inside the "
                 f"run (--stop-time {args.stop_time:g})")
@@ -189,6 +198,8 @@ def paper_or_single(args):
     """The paper's experiment, or one scenario when --design is given; returns the printed text."""
     common = {"x0": tuple(args.x0), "stop_time": args.stop_time, "step": args.step, "ordering": args.ordering,
               "set_point": args.ref}
+    if args.engine is not None:
+        common["engine"] = args.engine
     if args.rig is not None:
         common["rig"] = args.rig
     for warning in args.warnings:

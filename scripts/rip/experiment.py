@@ -112,18 +112,22 @@ def describe(kwargs):
         parts.append("set-point {:g} rad at {:g} s".format(*kwargs["set_point"]))
     if kwargs.get("ordering", "gauss-seidel") != "gauss-seidel":
         parts.append(kwargs["ordering"])
+    if kwargs.get("engine") is not None:
+        parts.append(f"{kwargs['engine']} engine")
     return ", ".join(parts)
 
 
 def paper_runs(x0=paper.X0, stop_time=paper.STOP_TIME, step=1e-3, ordering="gauss-seidel", plant_parameters=None,
-               controller_parameters=None, set_point=None, rig=None):
-    """The four runs of Tables 3 and 4, optionally with another x0, horizon, step, parameters, set-point or
-    rig preset."""
+               controller_parameters=None, set_point=None, rig=None, engine=None):
+    """The four runs of Tables 3 and 4, optionally with another x0, horizon, step, parameters, set-point,
+    rig preset or engine ('fmpy', the default, or 'native': the same numbers, bit for bit)."""
     runs = []
     for label, stem, kw in paper.scenarios():
         kw = dict(kw, x0=x0, stop_time=stop_time, step=step, ordering=ordering, set_point=set_point)
         if rig is not None:
             kw["rig"] = rig
+        if engine is not None:
+            kw["engine"] = engine
         kw["plant_parameters"] = dict(plant_parameters or {})
         kw["controller_parameters"] = {**kw.get("controller_parameters", {}), **(controller_parameters or {})}
         runs.append(Run(label, stem, kw))

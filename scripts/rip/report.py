@@ -177,6 +177,8 @@ def settings_of(run):
     out["stop_time"] = f"{s['stop_time']:g}"
     out["step"] = f"{s['step']:g}"
     out["ordering"] = s["ordering"]
+    if run.kwargs.get("engine") is not None:
+        out["engine"] = run.kwargs["engine"]
     out["set_point"] = "" if s.get("set_point") is None else "{:g}@{:g}".format(*s["set_point"])
     out["non_default_parameters"] = " ".join(f"{k}={_value_text(v)}" for k, v in non_defaults(run).items())
     return out
@@ -252,6 +254,7 @@ def _setup_lines(runs):
     names = {"design": "design", "poles": "poles", "q": "Q = diag", "r": "R", "sample_period": "sample period Ts (s)",
              "u_max": "voltage limit u_max (V)", "x0": "initial state x0", "start_time": "start time (s)",
              "stop_time": "stop time (s)", "step": "communication step (s)", "ordering": "ordering",
+             "engine": "co-simulation engine",
              "set_point": "arm set-point step VALUE@TIME", "non_default_parameters": "non-default parameters",
              "horizon": "MPC horizon (steps)", "mpc_block": "MPC samples per prediction step",
              "theta1_max": "MPC arm bound theta1_max (rad)"}
