@@ -222,3 +222,22 @@ def test_the_engine_option_is_honoured_or_refused(tmp_path, capsys):
     for scenario in ("swing-up", "tracking", "hardware"):
         err = _refused(capsys, "--scenario", scenario, "--engine", "native")
         assert "--engine is for paper, design-space" in err and scenario in err
+
+
+def test_an_explicit_value_is_honoured_whatever_it_equals():
+    """--x0 0 0.1 0 0 and --stop-time 10 are the options' defaults, yet given to --scenario
+    swing-up (which starts hanging and runs 8 s by default) they are what runs."""
+    args = cli.parse_args(["--scenario", "swing-up", "--x0", "0", "0.1", "0", "0", "--stop-time", "10"])
+    assert args.given == {"x0", "stop_time"}
+    from rip import manoeuvres
+
+    assert manoeuvres._x0(args, (0, 3.14, 0, 0)) == (0, 0.1, 0, 0)
+    assert manoeuvres._x0(cli.parse_args(["--scenario", "swing-up"]), (0, 3.14, 0, 0)) == (0, 3.14, 0, 0)
+
+
+@pytest.mark.parametrize("option", [["--x0", "0", "0.2", "0", "0"], ["--stop-time", "3"], ["--step", "0.002"],
+                                    ["--set", "controller.u_max=1"], ["--ordering", "jacobi"],
+                                    ["--sample-period", "0.002"]])
+def test_the_hardware_scenario_refuses_the_options_it_does_not_take(capsys, option):
+    err = _refused(capsys, "--scenario", "hardware", *option)
+    assert option[0] in err and "takes only --out" in err

@@ -109,13 +109,14 @@ def parse_args(argv, prog="python -m rip"):
     p.add_argument("--gains", nargs=4, type=float, metavar="K", help="manual: K1..K4 of u = -K (x - x_ref)")
     p.add_argument("--sample-period", type=_positive, help="controller sample period Ts in s (default 0.001)")
     p.add_argument("--x0", nargs=4, type=float, metavar=("THETA1", "THETA2", "OMEGA1", "OMEGA2"),
-                   default=list(paper.X0), help="initial state (default 0 0.1 0 0)")
-    p.add_argument("--stop-time", type=_positive, default=paper.STOP_TIME, help="end of the run in s (default 10)")
-    p.add_argument("--step", type=_positive, default=1e-3, help="communication step in s (default 0.001)")
+                   help="initial state (default 0 0.1 0 0; swing-up and tracking start from their own)")
+    p.add_argument("--stop-time", type=_positive,
+                   help="end of the run in s (default 10; swing-up and tracking run for their own)")
+    p.add_argument("--step", type=_positive, help="communication step in s (default 0.001)")
     p.add_argument("--ref", type=_set_point, metavar="VALUE@TIME",
                    help="arm set-point step: theta1_ref becomes VALUE rad at TIME s (e.g. 0.5@2); the arm's "
                         "metrics are then measured against the set-point")
-    p.add_argument("--ordering", choices=ORDERINGS, default="gauss-seidel",
+    p.add_argument("--ordering", choices=ORDERINGS,
                    help="gauss-seidel (no extra delay, default), jacobi (fmpy's SSP master: one step late, "
                         "connectors from 0) or jacobi-ivp (Ecos and libcosim: one step late, connectors "
                         "from the initialized outputs)")
@@ -135,6 +136,19 @@ def parse_args(argv, prog="python -m rip"):
             scenario.add_options(p.add_argument_group(f"--scenario {name}"))
     # argparse takes "-2+1j" for an option; a leading space makes any "-<digit>" a value
     args = p.parse_args([" " + a if re.match(r"-[0-9.]", a) else a for a in argv])
+    # What was given, whatever it equals (a scenario with defaults of its own honours an explicit value).
+    args.given = {name for name in ("x0", "stop_time", "step", "ordering") if getattr(args, name) is not None}
+    args.x0 = list(paper.X0) if args.x0 is None else args.x0
+    args.stop_time = paper.STOP_TIME if args.stop_time is None else args.stop_time
+    args.step = 1e-3 if args.step is None else args.step
+    args.ordering = "gauss-seidel" if args.ordering is None else args.ordering
+    if args.scenario == "hardware":
+        ignored = sorted(f"--{n.replace('_', '-')}" for n in args.given) + [
+            option for option, value in (("--set", args.set), ("--sample-period", args.sample_period),
+                                         ("--ref", args.ref)) if value]
+        if ignored:
+            p.error(f"{', '.join(ignored)}: --scenario hardware runs its own fixed loop (docs/hardware.md) and takes "
+                    "only --out")
     if args.scenario != "paper" and args.design is not None:
         p.error(f"--design runs one scenario of its own: it does not combine with --scenario {args.scenario}")
     if args.design is None and any(v is not None for v in (args.poles, args.q, args.r, args.gains, args.horizon)):

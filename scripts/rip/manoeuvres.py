@@ -33,10 +33,8 @@ def wrap(angle):
 
 
 def _x0(args, default):
-    """--x0 when given, else the scenario's own start (the paper's x0 is the option's default)."""
-    from . import paper
-
-    return tuple(args.x0) if tuple(args.x0) != tuple(paper.X0) else default
+    """--x0 when given (whatever it equals), else the scenario's own start."""
+    return tuple(args.x0) if "x0" in getattr(args, "given", ()) else default
 
 
 # ---- swing-up
@@ -165,7 +163,7 @@ def swing_up(args):
     out.mkdir(parents=True, exist_ok=True)
     controller = {"strategy": "swing_up", "u_max": U_MAX, **args.controller_parameters}
     x0 = _x0(args, HANGING)
-    stop = args.stop_time if args.stop_time != 10.0 else SWING_UP_STOP
+    stop = args.stop_time if "stop_time" in getattr(args, "given", ()) else SWING_UP_STOP
     print(f"swing-up from x0 = {list(x0)} under u_max = {controller['u_max']} V, {stop} s ...")
     run = simulate(x0=x0, stop_time=stop, step=args.step, ordering=args.ordering,
                    plant_parameters=args.plant_parameters, controller_parameters=controller)
@@ -255,7 +253,7 @@ def tracking(args):
     out.mkdir(parents=True, exist_ok=True)
     controller = {"u_max": U_MAX, **args.controller_parameters}
     x0 = _x0(args, (0.0, 0.0, 0.0, 0.0))
-    stop = args.stop_time if args.stop_time != 10.0 else TRACKING_STOP
+    stop = args.stop_time if "stop_time" in getattr(args, "given", ()) else TRACKING_STOP
     runs = []
     for label, design in (("LQR Q3", "dlqr"), ("FSF", "pole_placement")):
         print(f"tracking with {label}, {stop} s ...")
