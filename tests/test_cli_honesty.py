@@ -241,3 +241,13 @@ def test_an_explicit_value_is_honoured_whatever_it_equals():
 def test_the_hardware_scenario_refuses_the_options_it_does_not_take(capsys, option):
     err = _refused(capsys, "--scenario", "hardware", *option)
     assert option[0] in err and "takes only --out" in err
+
+
+@pytest.mark.parametrize("option", [["--scale", "0.1"], ["--workers", "1"], ["--analyses", "energy"],
+                                    ["--seed", "3"]])
+def test_another_scenarios_options_are_refused(capsys, option):
+    """The design-space options change nothing elsewhere: given to another scenario, refused."""
+    err = _refused(capsys, "--scenario", "swing-up", *option)
+    assert f"{option[0]} is an option of --scenario design-space" in err
+    err = _refused(capsys, "--design", "dlqr", *option)
+    assert "--scenario paper does not take it" in err

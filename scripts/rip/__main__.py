@@ -131,11 +131,18 @@ def parse_args(argv, prog="python -m rip"):
     p.add_argument("--set", action="append", default=[], metavar="FMU.NAME=VALUE",
                    help="any parameter of either FMU, e.g. plant.m2=0.03 or controller.u_max=5 (repeatable)")
     p.add_argument("--out", type=Path, default=ROOT / "out", help="output folder (default: out/)")
+    own_options = {}  # option string -> the scenario whose group it belongs to
     for name, scenario in SCENARIOS.items():
         if scenario.add_options is not None:
-            scenario.add_options(p.add_argument_group(f"--scenario {name}"))
+            group = p.add_argument_group(f"--scenario {name}")
+            scenario.add_options(group)
+            own_options.update({o: name for action in group._group_actions for o in action.option_strings})
     # argparse takes "-2+1j" for an option; a leading space makes any "-<digit>" a value
     args = p.parse_args([" " + a if re.match(r"-[0-9.]", a) else a for a in argv])
+    for given in (a.split("=", 1)[0] for a in argv):
+        if given in own_options and own_options[given] != args.scenario:
+            p.error(f"{given} is an option of --scenario {own_options[given]}; --scenario {args.scenario} "
+                    "does not take it")
     # What was given, whatever it equals (a scenario with defaults of its own honours an explicit value).
     args.given = {name for name in ("x0", "stop_time", "step", "ordering") if getattr(args, name) is not None}
     args.x0 = list(paper.X0) if args.x0 is None else args.x0
