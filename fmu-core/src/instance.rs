@@ -346,6 +346,24 @@ impl<M: Model> Instance<M> {
         Ok(())
     }
 
+    /// Brings at least the calculated values among `vrs` up to date (the model
+    /// may leave others stale, and then they stay due for the next read).
+    fn refresh_for(&mut self, function: &str, vrs: &[u32]) -> Result<(), Status> {
+        if self.state.dirty {
+            let state = &mut self.state;
+            match state.model.calculate_some(&mut state.values, vrs) {
+                Ok(all) => state.dirty = !all,
+                Err(why) => {
+                    return Err(self.fail(
+                        Status::Error,
+                        &format!("{function}: the calculated values cannot be computed: {why}"),
+                    ));
+                }
+            }
+        }
+        Ok(())
+    }
+
     /// Reads the variables `vrs` of type `ty`, each converted by `convert`.
     pub fn get<T>(
         &mut self,
@@ -363,7 +381,7 @@ impl<M: Model> Instance<M> {
         let calculated = vrs
             .iter()
             .any(|&vr| !M::INFO.variables[vr as usize].has_start());
-        if calculated && let Err(status) = self.refresh(function) {
+        if calculated && let Err(status) = self.refresh_for(function, vrs) {
             return status;
         }
         if calculated && let Some(message) = self.non_finite(vrs) {
@@ -467,7 +485,11 @@ impl<M: Model> Instance<M> {
             return self.fail(Status::Error, &format!("{function}: {why}"));
         }
         let state = &mut self.state;
-        if let Err(why) = state.model.calculate(&mut state.values) {
+        // Values a getter has just brought up to date are those of these inputs.
+        if M::STEP_USES_CALCULATED
+            && state.dirty
+            && let Err(why) = state.model.calculate(&mut state.values)
+        {
             return self.fail(Status::Error, &format!("{function}: {why}"));
         }
         self.logger.take_warning();

@@ -85,11 +85,26 @@ pub trait Model: Clone + 'static {
         }
     }
 
+    /// Whether [`Model::do_step`] needs the calculated values of the current
+    /// inputs first (a sampled controller latches its sample there). A model
+    /// whose step reads only its inputs and its own state says false: its
+    /// values are then computed only when they are read, not before every step.
+    const STEP_USES_CALCULATED: bool = true;
+
     /// Brings calculated parameters and outputs up to date with the other values.
     /// Called lazily, before values are read after something changed. Before
     /// initialization the parameters may still be invalid: then it says why,
     /// and the read fails with that message instead of returning stale values.
     fn calculate(&mut self, values: &mut Values) -> Result<(), String>;
+
+    /// For a getter of `vrs`: brings at least the calculated values among them
+    /// up to date and says whether every calculated value is now current (a
+    /// model whose outputs differ in cost computes the dear ones only when they
+    /// are read). The default calculates them all.
+    fn calculate_some(&mut self, values: &mut Values, vrs: &[u32]) -> Result<bool, String> {
+        let _ = vrs;
+        self.calculate(values).map(|()| true)
+    }
 
     /// Leaves initialization mode for `experiment`: validates the parameters and
     /// sets up the internal state. On error the instance stays in initialization

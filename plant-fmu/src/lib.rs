@@ -12,7 +12,7 @@ use fmu_core::{Experiment, Logger, Model, ModelError, StepError, Values};
 use model_description::{
     Capabilities,
     Causality::{CalculatedParameter, Input, Local, Output, Parameter},
-    DefaultExperiment, Kind, ModelInfo,
+    DefaultExperiment, Kind, ModelInfo, Terminal,
     Variability::{Continuous, Fixed},
     Variable, declare_variables,
     units::*,
@@ -252,6 +252,9 @@ pub struct SavedPlant {
 
 impl Model for Plant {
     const INFO: &'static ModelInfo = &INFO;
+    // A step integrates from the state with the inputs as set: the outputs are
+    // computed when a master reads them, not before each step as well.
+    const STEP_USES_CALCULATED: bool = false;
     type Saved = SavedPlant;
 
     fn new(values: &Values) -> Self {
@@ -277,33 +280,11 @@ impl Model for Plant {
     }
 
     fn calculate(&mut self, v: &mut Values) -> Result<(), String> {
-        if !self.initialized {
-            // Before the run starts, outputs show the initial state for the current parameters.
-            self.params = params(v);
-            self.params.validate().map_err(|e| e.to_string())?;
-            self.x = initial_state(v);
-            self.linear_model = v
-                .boolean(Var::linear)
-                .then(|| self.params.linearize_upright());
-            self.realism = Realism::from_values(v)?;
-            self.write_linearization(v);
-        }
-        let u = self.realism.applied_voltage(v.real(Var::u));
-        let p = &self.params;
-        for (var, x) in STATE_VARS.iter().zip(self.x.iter()) {
-            v.set_real(*var, *x);
-        }
-        v.set_real(Var::current, p.motor_current(self.x[2], u));
-        v.set_real(Var::tau1, p.motor_torque(self.x[2], u));
-        v.set_real(Var::energy, p.energy(&self.x));
-        v.set_real(Var::u_applied, u);
-        let sample = self.realism.noise_index(self.elapsed);
-        v.set_real(Var::theta1_meas, self.realism.measure(self.x[0], 0, sample));
-        v.set_real(Var::theta2_meas, self.realism.measure(self.x[1], 1, sample));
-        let dx = self.rhs(u, v.real(Var::tau_dist))(&self.x);
-        v.set_real(Var::alpha1, dx[2]);
-        v.set_real(Var::alpha2, dx[3]);
-        Ok(())
+        self.update(v, |_| true).map(|_| ())
+    }
+
+    fn calculate_some(&mut self, v: &mut Values, vrs: &[u32]) -> Result<bool, String> {
+        self.update(v, |var| vrs.contains(&(var.index() as u32)))
     }
 
     fn exit_initialization(
@@ -500,6 +481,54 @@ impl Plant {
     }
 
     /// The calculated parameters A_i_j, B_i for the current parameters.
+    /// Brings the outputs up to date: the state and the motor's always (they cost
+    /// next to nothing), the energy, the encoder readings and the accelerations
+    /// (one evaluation of the right-hand side) when `wanted` names one of them, or
+    /// before the run starts. Says whether all of them are now current.
+    fn update(&mut self, v: &mut Values, wanted: impl Fn(Var) -> bool) -> Result<bool, String> {
+        if !self.initialized {
+            // Before the run starts, outputs show the initial state for the current parameters.
+            self.params = params(v);
+            self.params.validate().map_err(|e| e.to_string())?;
+            self.x = initial_state(v);
+            self.linear_model = v
+                .boolean(Var::linear)
+                .then(|| self.params.linearize_upright());
+            self.realism = Realism::from_values(v)?;
+            self.write_linearization(v);
+        }
+        let every = !self.initialized;
+        let u = self.realism.applied_voltage(v.real(Var::u));
+        let p = &self.params;
+        for (var, x) in STATE_VARS.iter().zip(self.x.iter()) {
+            v.set_real(*var, *x);
+        }
+        v.set_real(Var::current, p.motor_current(self.x[2], u));
+        v.set_real(Var::tau1, p.motor_torque(self.x[2], u));
+        v.set_real(Var::u_applied, u);
+        let mut all = true;
+        if every || wanted(Var::energy) {
+            v.set_real(Var::energy, p.energy(&self.x));
+        } else {
+            all = false;
+        }
+        if every || wanted(Var::theta1_meas) || wanted(Var::theta2_meas) {
+            let sample = self.realism.noise_index(self.elapsed);
+            v.set_real(Var::theta1_meas, self.realism.measure(self.x[0], 0, sample));
+            v.set_real(Var::theta2_meas, self.realism.measure(self.x[1], 1, sample));
+        } else {
+            all = false;
+        }
+        if every || wanted(Var::alpha1) || wanted(Var::alpha2) {
+            let dx = self.rhs(u, v.real(Var::tau_dist))(&self.x);
+            v.set_real(Var::alpha1, dx[2]);
+            v.set_real(Var::alpha2, dx[3]);
+        } else {
+            all = false;
+        }
+        Ok(all)
+    }
+
     fn write_linearization(&self, v: &mut Values) {
         let (a, b) = self.params.linearize_upright();
         for i in 0..4 {
@@ -663,6 +692,56 @@ mod tests {
         let mut bad = saved;
         bad.x[2] = f64::NAN;
         assert!(other.restore(bad, &v).is_err());
+    }
+
+    /// A master that reads only the state leaves the energy, the encoders and
+    /// the accelerations to be computed when they are read: then they are the
+    /// values of an instance that computed everything at every step.
+    #[test]
+    fn values_computed_when_read_are_those_computed_every_step() {
+        use fmu_core::Value;
+        use model_description::ValueType;
+        let every: Vec<u32> = (0..INFO.variables.len() as u32)
+            .filter(|&vr| INFO.variables[vr as usize].value_type() == ValueType::Real)
+            .collect();
+        let state: Vec<u32> = STATE_VARS.iter().map(|v| v.index() as u32).collect();
+        let read = |inst: &mut fmu_core::Instance<Plant>, vrs: &[u32]| {
+            let mut out = vec![0.0; vrs.len()];
+            let status = inst.get("get", ValueType::Real, vrs, &mut out, |v| match v {
+                Value::Float64(x) => x,
+                other => panic!("{other:?}"),
+            });
+            assert_eq!(status, fmu_core::Status::Ok);
+            out
+        };
+        let noisy = |inst: &mut fmu_core::Instance<Plant>| {
+            let vrs = [Var::noise_std_1, Var::noise_std_2].map(|v| v.index() as u32);
+            inst.set("set", ValueType::Real, &vrs, |_| Value::Float64(1e-3))
+        };
+        let mut lazy = fmu_core::fmu_states::instance_for_tests::<Plant>(false);
+        let mut eager = fmu_core::fmu_states::instance_for_tests::<Plant>(false);
+        for inst in [&mut lazy, &mut eager] {
+            assert_eq!(noisy(inst), fmu_core::Status::Ok);
+            assert_eq!(inst.exit_initialization("exit"), fmu_core::Status::Ok);
+        }
+        let u = [Var::u.index() as u32];
+        for k in 0..200 {
+            let voltage = |_| Value::Float64(((k % 13) as f64 - 6.0) * 0.5);
+            for inst in [&mut lazy, &mut eager] {
+                assert_eq!(
+                    inst.set("set", ValueType::Real, &u, voltage),
+                    fmu_core::Status::Ok
+                );
+                let t = k as f64 * 1e-3;
+                assert_eq!(inst.do_step("step", t, 1e-3), fmu_core::Status::Ok);
+            }
+            let all = read(&mut eager, &every);
+            let x = read(&mut lazy, &state);
+            assert_eq!(x, read(&mut eager, &state));
+            if k % 7 == 0 {
+                assert_eq!(read(&mut lazy, &every), all, "step {k}");
+            }
+        }
     }
 
     /// Forged FMU states (checksum recomputed) that a run cannot
