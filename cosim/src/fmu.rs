@@ -128,6 +128,12 @@ impl Instance {
         self.check("fmi2ExitInitializationMode", r)
     }
 
+    /// fmi2Reset: back to the Instantiated state, every variable at its start value.
+    pub fn reset(&mut self) -> Result<(), Error> {
+        let r = Common::reset(&mut self.inner);
+        self.check("fmi2Reset", r)
+    }
+
     pub fn terminate(&mut self) -> Result<(), Error> {
         let r = Common::terminate(&mut self.inner);
         self.check("fmi2Terminate", r)

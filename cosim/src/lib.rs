@@ -22,12 +22,14 @@
 pub mod fmu;
 pub mod log;
 pub mod model_description;
+pub mod plants;
 pub mod replay;
 pub mod ssp;
 pub mod system;
 
 pub use fmu::Fmu;
 pub use log::LogMessage;
+pub use plants::{Plants, PlantsSpec};
 pub use replay::Replay;
 pub use ssp::{Connection, Parameter, Value};
 pub use system::{Alone, Failure, Ordering, Recording, Run, RunSettings, StepInput, System};

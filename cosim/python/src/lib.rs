@@ -447,9 +447,120 @@ impl System {
     }
 }
 
+fn f64s_of(bytes: &[u8], what: &str) -> PyResult<Vec<f64>> {
+    if !bytes.len().is_multiple_of(8) {
+        return Err(CosimError::new_err(format!(
+            "{what}: {} bytes is not a whole number of float64 values",
+            bytes.len()
+        )));
+    }
+    Ok(bytes
+        .chunks_exact(8)
+        .map(|c| f64::from_ne_bytes(c.try_into().expect("8 bytes")))
+        .collect())
+}
+
+/// Many instances of one FMU stepped in lockstep on worker threads (crate
+/// cosim's `Plants`): the engine of `rip.gym`'s vector environment.
+/// Values travel as bytes of float64 (numpy's `tobytes()` / `frombuffer`).
+#[pyclass(frozen, module = "rip_cosim")]
+struct Plants {
+    /// One caller at a time (the workers' queues are not shared).
+    inner: std::sync::Mutex<cosim::Plants>,
+}
+
+impl Plants {
+    fn with<T: Send>(
+        &self,
+        py: Python<'_>,
+        call: impl FnOnce(&cosim::Plants) -> Result<T, cosim::Error> + Send,
+    ) -> PyResult<T> {
+        py.detach(|| {
+            let plants = self
+                .inner
+                .lock()
+                .map_err(|_| cosim::Error::Settings("an earlier call panicked".into()))?;
+            call(&plants)
+        })
+        .map_err(to_py_err)
+    }
+}
+
+#[pymethods]
+impl Plants {
+    /// `count` instances of the FMU at `path`; each action sets the Real
+    /// `inputs` and takes `steps_per_action` communication steps of `step`
+    /// seconds, then reads the Real outputs `observe`; a reset sets the
+    /// `parameters` (Real, Integer or Boolean) and initializes at t = 0.
+    #[new]
+    #[pyo3(signature = (path, count, inputs, observe, parameters, step, steps_per_action, threads))]
+    #[allow(clippy::too_many_arguments)]
+    fn new(
+        py: Python<'_>,
+        path: PathBuf,
+        count: usize,
+        inputs: Vec<String>,
+        observe: Vec<String>,
+        parameters: Vec<String>,
+        step: f64,
+        steps_per_action: usize,
+        threads: usize,
+    ) -> PyResult<Plants> {
+        let spec = cosim::PlantsSpec {
+            inputs,
+            observe,
+            parameters,
+            step,
+            steps_per_action,
+            threads,
+        };
+        let inner = py
+            .detach(|| {
+                let fmu = cosim::Fmu::from_path("plant", &path)?;
+                cosim::Plants::new(std::sync::Arc::new(fmu), count, spec)
+            })
+            .map_err(to_py_err)?;
+        Ok(Plants {
+            inner: std::sync::Mutex::new(inner),
+        })
+    }
+
+    #[getter]
+    fn count(&self, py: Python<'_>) -> PyResult<usize> {
+        self.with(py, |p| Ok(p.count()))
+    }
+
+    /// Start the instances `indices` afresh with `values` (bytes of float64,
+    /// one row of len(parameters) per index): (their observations as bytes,
+    /// the FMUs' log messages).
+    fn reset<'py>(
+        &self,
+        py: Python<'py>,
+        indices: Vec<usize>,
+        values: &[u8],
+    ) -> PyResult<(Bound<'py, PyBytes>, Vec<String>)> {
+        let values = f64s_of(values, "reset values")?;
+        let (obs, log) = self.with(py, |p| p.reset(&indices, &values))?;
+        Ok((f64_bytes(py, &obs)?, log))
+    }
+
+    /// One action of every instance (bytes of float64, len(inputs) per
+    /// instance): (the observations as bytes, the FMUs' log messages).
+    fn step<'py>(
+        &self,
+        py: Python<'py>,
+        inputs: &[u8],
+    ) -> PyResult<(Bound<'py, PyBytes>, Vec<String>)> {
+        let inputs = f64s_of(inputs, "step inputs")?;
+        let (obs, log) = self.with(py, |p| p.step(&inputs))?;
+        Ok((f64_bytes(py, &obs)?, log))
+    }
+}
+
 #[pymodule]
 fn rip_cosim(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<System>()?;
+    m.add_class::<Plants>()?;
     m.add("CosimError", m.py().get_type::<CosimError>())?;
     m.add("StepError", m.py().get_type::<StepError>())?;
     m.add("ORDERINGS", Ordering::ALL.map(|o| o.name()).to_vec())?;
