@@ -1,5 +1,5 @@
-"""The Python examples of README.md and of the user guide (docs/guide.md) run as written
-(against the built FMUs)."""
+"""The Python examples of README.md, the user guide (docs/guide.md) and docs/learning.md run as
+written (against the built FMUs)."""
 
 import re
 import subprocess
@@ -9,14 +9,15 @@ from pathlib import Path
 import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
-DOCUMENTS = ("README.md", "docs/guide.md")
+EXAMPLES_AT_LEAST = {"README.md": 3, "docs/guide.md": 3, "docs/learning.md": 1}
+DOCUMENTS = tuple(EXAMPLES_AT_LEAST)
 BLOCKS = [(doc, i, code) for doc in DOCUMENTS
           for i, code in enumerate(re.findall(r"```python\n(.*?)```", (ROOT / doc).read_text(), flags=re.S))]
 
 
 @pytest.mark.parametrize("doc", DOCUMENTS)
 def test_the_document_has_python_examples(doc):
-    assert sum(d == doc for d, _, _ in BLOCKS) >= 3
+    assert sum(d == doc for d, _, _ in BLOCKS) >= EXAMPLES_AT_LEAST[doc]
 
 
 @pytest.mark.parametrize(("doc", "index", "code"), BLOCKS, ids=[f"{d}-{i}" for d, i, _ in BLOCKS])

@@ -43,13 +43,14 @@ def cpu_time(f, runs):
     return float(np.median(samples))
 
 
-def plant_rhs(p):
-    """dx/dt of the rotary inverted pendulum (Euler-Lagrange, armature inductance neglected)."""
+def plant_rhs(p, sin=np.sin, cos=np.cos):
+    """dx/dt of the rotary inverted pendulum (Euler-Lagrange, armature inductance neglected); x
+    a sequence of four numbers, or of four numpy rows with numpy's sin and cos (the default)."""
     m2, l1, c2, g = p["m2"], p["l1"], p["c2"], p["g"]
 
     def f(_t, x, u):
         _, theta2, omega1, omega2 = x
-        s, c = np.sin(theta2), np.cos(theta2)
+        s, c = sin(theta2), cos(theta2)
         m11 = p["J1"] + m2 * l1**2 + m2 * c2**2 * s**2
         m12 = m2 * l1 * c2 * c
         m22 = p["J2"] + m2 * c2**2

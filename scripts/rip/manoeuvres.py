@@ -17,6 +17,7 @@ from matplotlib.figure import Figure
 from . import metrics
 from .master import simulate
 from .report import markdown_table, text_table
+from .scene import Scene
 
 U_MAX = 10.0  # V, the limit both scenarios are run under
 HANGING = (0.0, np.pi, 0.0, 0.0)
@@ -109,52 +110,24 @@ def swing_up_figure(run, path):
     return path
 
 
-def _pendulum_points(theta1, theta2, l1=0.16, l2=0.16):
-    """Arm tip and pendulum tip in 3-D: the arm turns in the horizontal plane, the pendulum in
-    the vertical plane normal to the arm (theta2 = 0 up)."""
-    tip = np.array([l1 * np.cos(theta1), l1 * np.sin(theta1), 0.0])
-    tangent = np.array([-np.sin(theta1), np.cos(theta1), 0.0])
-    end = tip + l2 * (np.sin(theta2) * tangent + np.array([0.0, 0.0, np.cos(theta2)]))
-    return tip, end
-
-
 def animation(run, path, until=None, fps=25):
-    """GIF of the arm and pendulum in 3-D (matplotlib's Pillow writer)."""
+    """GIF of the arm and pendulum in 3-D (matplotlib's Pillow writer), from the start until
+    `until` (s; the whole run by default)."""
     from matplotlib.animation import FuncAnimation, PillowWriter
 
     t, p, mode = run.time, run.plant, run.controller["mode"]
     until = t[-1] if until is None else min(until, t[-1])
     frames = np.searchsorted(t, np.arange(t[0], until + 1e-9, 1.0 / fps))
-    fig = Figure(figsize=(5, 5))
-    ax = fig.add_subplot(projection="3d")
-    ax.set_xlim(-0.25, 0.25)
-    ax.set_ylim(-0.25, 0.25)
-    ax.set_zlim(-0.2, 0.2)
-    ax.set_box_aspect((1, 1, 0.8))
-    ax.set_xlabel("x (m)", fontsize=7)
-    ax.set_ylabel("y (m)", fontsize=7)
-    ax.set_zlabel("z (m)", fontsize=7)
-    ax.tick_params(labelsize=6)
-    ax.plot([0, 0], [0, 0], [-0.2, 0], color="0.4", lw=4)  # the motor column
-    arm, = ax.plot([], [], [], color="C0", lw=4)
-    pendulum, = ax.plot([], [], [], color="C3", lw=3, marker="o", markevery=[1], markersize=5)
-    trace, = ax.plot([], [], [], color="C3", lw=0.6, alpha=0.5)
-    label = ax.text2D(0.02, 0.95, "", transform=ax.transAxes, fontsize=8)
-    ends = []
+    scene = Scene(l1=float(run.parameters.get("plant.l1", 0.16)), l2=2 * float(run.parameters.get("plant.c2", 0.08)),
+                  trace=fps)
 
     def draw(k):
-        tip, end = _pendulum_points(p["theta1"][k], p["theta2"][k])
-        arm.set_data_3d([0, tip[0]], [0, tip[1]], [0, 0])
-        pendulum.set_data_3d([tip[0], end[0]], [tip[1], end[1]], [tip[2], end[2]])
-        ends.append(end)
-        e = np.array(ends[-25:])
-        trace.set_data_3d(e[:, 0], e[:, 1], e[:, 2])
-        label.set_text(f"t = {t[k]:.2f} s   {'balance' if mode[k] == 1 else 'swing-up'}   "
-                       f"u = {run.controller['u'][k]:+.1f} V")
-        return arm, pendulum, trace, label
+        return scene.draw(p["theta1"][k], p["theta2"][k],
+                          f"t = {t[k]:.2f} s   {'balance' if mode[k] == 1 else 'swing-up'}   "
+                          f"u = {run.controller['u'][k]:+.1f} V")
 
-    anim = FuncAnimation(fig, draw, frames=frames, blit=False)
-    anim.save(path, writer=PillowWriter(fps=fps), dpi=80)
+    anim = FuncAnimation(scene.figure, draw, frames=frames, blit=False)
+    anim.save(path, writer=PillowWriter(fps=fps), dpi=scene.dpi)
     return path
 
 
