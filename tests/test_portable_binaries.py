@@ -130,7 +130,9 @@ def native_fmus(tmp_path_factory):
             path.parent.mkdir(exist_ok=True)
             library = NATIVE / f"lib{stem}{'3' if fmi_version == '3.0' else ''}.so"
             flags = ["--fmi3"] if fmi_version == "3.0" else []
-            subprocess.run([NATIVE / packer, *flags, "--library", library, "--out", path], check=True)
+            icon = master.ROOT / "target" / "icons" / f"{name}.png"  # drawn by scripts/build
+            subprocess.run([NATIVE / packer, *flags, "--library", library, "--icon", icon, "--out", path],
+                           check=True)
             fmus[name, fmi_version] = path
     return fmus
 

@@ -13,7 +13,7 @@ use model_description::format_real as g;
 use model_description::{
     Capabilities,
     Causality::{Output, Parameter},
-    DefaultExperiment, EnumItem, EnumType, ModelInfo,
+    DefaultExperiment, EnumItem, EnumType, ModelInfo, Terminal,
     Variability::{Continuous, Fixed},
     Variable, declare_variables,
     units::*,
@@ -104,6 +104,14 @@ impl From<Var> for usize {
     }
 }
 
+/// The connector a tool shows (FMI 3.0 terminal): it joins the controller's
+/// `reference` by member name.
+const TERMINALS: &[Terminal] = &[Terminal {
+    name: "reference",
+    description: "the arm angle set-point",
+    members: &[("theta1_ref", "theta1_ref")],
+}];
+
 pub const INFO: ModelInfo = ModelInfo {
     model_name: "ArmReference",
     model_identifier: "ArmReference",
@@ -124,6 +132,7 @@ pub const INFO: ModelInfo = ModelInfo {
         can_serialize_fmu_state: true,
         provides_directional_derivative: false,
     },
+    terminals: TERMINALS,
     documentation: include_str!("../documentation.html"),
 };
 

@@ -20,7 +20,7 @@ use fmu_core::{Experiment, Logger, Model, ModelError, StepError, Values};
 use model_description::{
     Capabilities,
     Causality::{CalculatedParameter, Input, Output, Parameter},
-    DefaultExperiment, EnumItem, EnumType, ModelInfo,
+    DefaultExperiment, EnumItem, EnumType, ModelInfo, Terminal,
     Variability::{Continuous, Discrete, Fixed},
     Variable, declare_variables,
     units::*,
@@ -287,6 +287,41 @@ impl From<Var> for usize {
     }
 }
 
+/// The connectors a tool shows (FMI 3.0 terminals): `state` joins the
+/// plant's `state` and `reference` the ArmReference's by member name.
+const TERMINALS: &[Terminal] = &[
+    Terminal {
+        name: "state",
+        description: "the measured state [theta1, theta2, omega1, omega2]",
+        members: &[
+            ("theta1", "theta1"),
+            ("theta2", "theta2"),
+            ("omega1", "omega1"),
+            ("omega2", "omega2"),
+        ],
+    },
+    Terminal {
+        name: "reference",
+        description: "the arm angle set-point",
+        members: &[("theta1_ref", "theta1_ref")],
+    },
+    Terminal {
+        name: "motor",
+        description: "motor voltage out",
+        members: &[("u", "u")],
+    },
+    Terminal {
+        name: "estimate",
+        description: "the state the control law uses (the estimate with output feedback)",
+        members: &[
+            ("theta1_hat", "theta1"),
+            ("theta2_hat", "theta2"),
+            ("omega1_hat", "omega1"),
+            ("omega2_hat", "omega2"),
+        ],
+    },
+];
+
 pub const INFO: ModelInfo = ModelInfo {
     model_name: "StateFeedbackController",
     model_identifier: "StateFeedbackController",
@@ -308,6 +343,7 @@ pub const INFO: ModelInfo = ModelInfo {
         can_serialize_fmu_state: true,
         provides_directional_derivative: true,
     },
+    terminals: TERMINALS,
     documentation: include_str!("../documentation.html"),
 };
 

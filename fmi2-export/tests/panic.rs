@@ -41,6 +41,7 @@ const INFO: ModelInfo = ModelInfo {
         can_serialize_fmu_state: true,
         provides_directional_derivative: false,
     },
+    terminals: &[],
     documentation: "",
 };
 

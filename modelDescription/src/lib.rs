@@ -14,12 +14,14 @@
 
 pub mod doc;
 pub mod pack;
+pub mod terminals;
 pub mod units;
 pub mod xml;
 pub mod xml3;
 
 use std::fmt::Write as _;
 
+pub use terminals::Terminal;
 pub use units::{BaseUnit, DisplayUnit, RealType, Unit};
 
 /// FMI 2.0 causality of a variable.
@@ -365,6 +367,8 @@ pub struct ModelInfo {
     pub variables: &'static [Variable],
     pub default_experiment: DefaultExperiment,
     pub capabilities: Capabilities,
+    /// FMI 3.0 terminals: groups of variables a tool shows as one connector.
+    pub terminals: &'static [Terminal],
     /// HTML fragment with the model's equations, put in documentation/index.html.
     pub documentation: &'static str,
 }
@@ -541,7 +545,7 @@ impl ModelInfo {
                 return err(v, "start value is not an item of its enumeration");
             }
         }
-        Ok(())
+        terminals::check(self)
     }
 }
 
@@ -626,6 +630,7 @@ mod tests {
                 can_serialize_fmu_state: true,
                 provides_directional_derivative: false,
             },
+            terminals: &[],
             documentation: "",
         }
     }

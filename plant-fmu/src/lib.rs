@@ -150,6 +150,45 @@ impl From<Var> for usize {
     }
 }
 
+/// The connectors a tool shows (FMI 3.0 terminals): `state` joins the
+/// controller's `state` by member name.
+const TERMINALS: &[Terminal] = &[
+    Terminal {
+        name: "motor",
+        description: "motor voltage in (the paper's e)",
+        members: &[("u", "u")],
+    },
+    Terminal {
+        name: "disturbance",
+        description: "disturbance torque on the pendulum joint (a tap)",
+        members: &[("tau_dist", "tau_dist")],
+    },
+    Terminal {
+        name: "state",
+        description: "angles and angular velocities [theta1, theta2, omega1, omega2]",
+        members: &[
+            ("theta1", "theta1"),
+            ("theta2", "theta2"),
+            ("omega1", "omega1"),
+            ("omega2", "omega2"),
+        ],
+    },
+    Terminal {
+        name: "encoders",
+        description: "the measured angles: what the encoders read",
+        members: &[("theta1_meas", "theta1"), ("theta2_meas", "theta2")],
+    },
+    Terminal {
+        name: "drive",
+        description: "what the motor does: the applied voltage, the current, the torque",
+        members: &[
+            ("u_applied", "u_applied"),
+            ("current", "current"),
+            ("tau1", "tau1"),
+        ],
+    },
+];
+
 pub const INFO: ModelInfo = ModelInfo {
     model_name: "RotaryInvertedPendulum",
     model_identifier: "RotaryInvertedPendulum",
@@ -170,6 +209,7 @@ pub const INFO: ModelInfo = ModelInfo {
         can_serialize_fmu_state: true,
         provides_directional_derivative: true,
     },
+    terminals: TERMINALS,
     documentation: include_str!("../documentation.html"),
 };
 
