@@ -69,6 +69,23 @@ def run_one(estimator, integral_action):
                              driven=("plant", "tau_dist", tap))
 
 
+ARM_AT_REST = 0.01  # rad peak to peak, about 3 encoder counts: below it the arm is at rest
+SETTLE_HOLD = 1.0  # s: back in the band "for good" means for at least this long before the end
+END_WINDOW = 3.0  # s: the arm's motion at the end of the run, from the tap's transient on
+
+
+def arm_motion(t, theta1):
+    """(mean, peak to peak, period) of the arm over a window; the period (s) of its oscillation
+    about the mean when it crosses the mean at least three times (one period) and moves more
+    than ARM_AT_REST, else nan."""
+    mean = float(np.mean(theta1))
+    swing = float(np.ptp(theta1))
+    side = np.sign(theta1 - mean)
+    crossings = t[1:][(side[1:] * side[:-1]) < 0]
+    period = float(2 * np.mean(np.diff(crossings))) if swing > ARM_AT_REST and len(crossings) >= 3 else np.nan
+    return mean, swing, period
+
+
 def metrics(run):
     """The table's figures of one run (definitions in the report)."""
     t = run.time
@@ -79,14 +96,26 @@ def metrics(run):
     outside = np.nonzero(after & (np.abs(theta2) > RECOVERY_BAND))[0]
     fell = bool(np.max(np.abs(theta2)) > np.pi / 2)
     hunts = bool(np.max(np.abs(theta2[steady])) > RECOVERY_BAND)
-    recovery = np.nan if fell or hunts else (t[outside[-1]] - TAP_TIME if len(outside) else 0.0)
+    left_band = len(outside) > 0
+    last_exit = float(t[outside[-1]]) if left_band else np.nan
+    # a return within SETTLE_HOLD of the end is no evidence that it stays
+    settled = not (fell or hunts) and (not left_band or t[-1] - last_exit >= SETTLE_HOLD)
+    arm_mean, arm_swing, _ = arm_motion(t[steady], theta1[steady])
+    end = t >= t[-1] - END_WINDOW
+    _, end_swing, end_period = arm_motion(t[end], theta1[end])
     return {
         "rms_theta2": float(np.sqrt(np.mean(theta2[steady] ** 2))),
-        "arm_offset": float(np.mean(theta1[steady])),
+        "arm_mean": arm_mean,
+        "arm_peak_to_peak": arm_swing,
+        "arm_end_peak_to_peak": end_swing,
+        "arm_end_cycle_period": end_period,
         "peak_voltage": float(np.max(np.abs(u))),
         "rms_voltage": float(np.sqrt(np.mean(u**2))),
         "chatter": float(np.sum(np.abs(np.diff(u[steady]))) / (STEADY[1] - STEADY[0])),
-        "recovery_time": float(recovery),
+        "peak_theta2_after_tap": float(np.max(np.abs(theta2[after]))),
+        "left_band": left_band,
+        "recovery_time": float(last_exit - TAP_TIME) if settled and left_band else np.nan,
+        "settled": settled,
         "fell": fell,
         "hunts": hunts,
     }
@@ -155,17 +184,39 @@ def figures(runs, out):
     plt.close(fig)
 
 
-HEADER = ("| estimator | integral action | RMS theta2 (rad) | arm offset (rad) | peak voltage (V) | "
-          "RMS voltage (V) | chatter (V/s) | recovery after the tap (s) |\n|---|---|---|---|---|---|---|---|")
+HEADER = ("| estimator | integral action | RMS theta2 (rad) | arm mean (rad) | arm peak to peak (rad) | "
+          "arm in the last {END_WINDOW:g} s | "
+          "peak voltage (V) | RMS voltage (V) | chatter (V/s) | after the tap |\n"
+          "|---|---|---|---|---|---|---|---|---|---|").replace("{END_WINDOW:g}", f"{END_WINDOW:g}")
+
+
+def after_the_tap(m):
+    if m["fell"]:
+        return "fell"
+    if m["hunts"]:
+        return "hunts beyond the band before the tap"
+    if not m["left_band"]:
+        return f"never left the band (peak {m['peak_theta2_after_tap']:.4f} rad)"
+    if not m["settled"]:
+        return f"not back in the band for good by the end (peak {m['peak_theta2_after_tap']:.4f} rad)"
+    return f"back in the band after {m['recovery_time']:.3f} s (peak {m['peak_theta2_after_tap']:.4f} rad)"
+
+
+def arm_at_the_end(m):
+    if m["arm_end_peak_to_peak"] <= ARM_AT_REST:
+        return "at rest"
+    swing = f"{m['arm_end_peak_to_peak']:.3f} rad peak to peak"
+    if np.isfinite(m["arm_end_cycle_period"]):
+        return f"limit cycle, {swing}, period {m['arm_end_cycle_period']:.2f} s"
+    return f"moving, {swing}, no cycle"
 
 
 def table(rows):
     lines = [HEADER]
     for (label, integral), m in rows.items():
-        recovery = ("fell" if m["fell"] else "none: hunts beyond the band" if m["hunts"]
-                    else f"{m['recovery_time']:.3f}")
-        lines.append(f"| {label} | {'yes' if integral else 'no'} | {m['rms_theta2']:.2e} | {m['arm_offset']:+.4f} | "
-                     f"{m['peak_voltage']:.2f} | {m['rms_voltage']:.3f} | {m['chatter']:.1f} | {recovery} |")
+        lines.append(f"| {label} | {'yes' if integral else 'no'} | {m['rms_theta2']:.2e} | {m['arm_mean']:+.4f} | "
+                     f"{m['arm_peak_to_peak']:.4f} | {arm_at_the_end(m)} | {m['peak_voltage']:.2f} | "
+                     f"{m['rms_voltage']:.3f} | {m['chatter']:.1f} | {after_the_tap(m)} |")
     return "\n".join(lines)
 
 
@@ -198,11 +249,15 @@ Controller settings: {CONTROLLER}.
 
 {text}
 
-Definitions: RMS theta2 and the arm offset (mean theta1) over t in [{STEADY[0]:g}, {STEADY[1]:g}) s,
-before the tap; peak and RMS of the applied voltage u_applied over the run; chatter = total
-variation of u per second over the same window; recovery = time from the tap until the true
-theta2 is back for good within +-{RECOVERY_BAND} rad (about 6.5 encoder counts), "none" when the
-loop already hunts beyond that band before the tap.
+Definitions: RMS theta2, the arm's mean and its peak-to-peak swing over t in [{STEADY[0]:g},
+{STEADY[1]:g}) s, before the tap; the arm in the last {END_WINDOW:g} s of the run: "at rest"
+within {ARM_AT_REST} rad peak to peak, a "limit cycle" when theta1 crosses its mean at least three
+times (the period is twice the mean time between crossings); peak and RMS of the applied voltage
+u_applied over the run; chatter = total variation of u per second over the steady window; after
+the tap: whether the true theta2 left the band +-{RECOVERY_BAND} rad (about 6.5 encoder counts)
+and when it was back in it for good (at least {SETTLE_HOLD:g} s before the end of the run), with
+the peak |theta2| after the tap; "hunts" when the loop is already beyond that band before the
+tap.
 
 ![angles and voltage](hardware_loop.png)
 
