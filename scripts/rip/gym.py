@@ -283,7 +283,7 @@ class PendulumEnv(gymnasium.Env):
         if self._scene is None:
             p = self.plants.episode_parameters(0)
             self._scene = Scene(l1=p.get("l1", 0.16), l2=2 * p.get("c2", 0.08),
-                                trace=max(1, int(round(1.0 / self.spec_task.control_period))))
+                                frame_period=self.spec_task.control_period)
         time, obs = self._shown if self._shown is not None else (0.0, np.zeros(4))
         self._scene.draw(obs[0], obs[1], f"t = {time:.2f} s   {self.spec_task.task}")
         return self._scene.rgb()

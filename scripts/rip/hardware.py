@@ -12,7 +12,7 @@ from pathlib import Path
 
 import numpy as np
 
-from . import master
+from . import master, plots
 
 RIG = {
     "encoder_counts": 2048,
@@ -150,15 +150,22 @@ def figures(runs, out):
         for ax in axes[:, col]:
             ax.axvline(TAP_TIME, color="grey", ls=":", lw=0.8)
             ax.grid(alpha=0.3)
-        axes[0, col].set_ylim(-0.06, 0.11)
         axes[2, col].set_xlabel("time (s)")
+    # both columns on one pendulum scale that holds every curve, the release's dip included
+    for ax in axes[0]:
+        plots.fit_y(ax, 0.0, STOP_TIME)
+    low = min(ax.get_ylim()[0] for ax in axes[0])
+    high = max(ax.get_ylim()[1] for ax in axes[0])
+    for ax in axes[0]:
+        ax.set_ylim(low, high)
     axes[0, 0].set_ylabel("pendulum angle theta2 (rad)")
     axes[1, 0].set_ylabel("arm angle theta1 (rad)")
     axes[2, 0].set_ylabel("controller voltage u (V)")
     handles, labels = axes[0, 0].get_legend_handles_labels()
     order = [labels.index(name) for name in ESTIMATORS]
     axes[0, 0].legend([handles[i] for i in order], list(ESTIMATORS), loc="upper right", fontsize=8)
-    axes[0, 0].annotate("tap", (TAP_TIME, 0.09), xytext=(TAP_TIME + 0.2, 0.09), fontsize=8)
+    axes[0, 0].annotate("tap", (TAP_TIME, 0.92), xycoords=("data", "axes fraction"),
+                        xytext=(TAP_TIME + 0.2, 0.92), textcoords=("data", "axes fraction"), fontsize=8)
     fig.suptitle("2048-count encoders with noise, Coulomb friction, 5 V amplifier limit, tap on the pendulum "
                  "at t = 5 s")
     fig.tight_layout()

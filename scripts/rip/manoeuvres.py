@@ -16,6 +16,7 @@ from matplotlib.figure import Figure
 
 from . import metrics
 from .master import simulate
+from .plots import broken_at_wraps
 from .report import markdown_table, text_table
 from .scene import Scene
 
@@ -79,7 +80,8 @@ def swing_up_figure(run, path):
     target = params.get("swing_energy_target", 0.0)
     fig = Figure(figsize=(8, 10.5))
     axes = fig.subplots(5, 1, sharex=True)
-    axes[0].plot(t, np.degrees(wrap(p["theta2"])), "C3", lw=1.2, label=r"$\theta_2$ wrapped to (-180, 180]")
+    axes[0].plot(*broken_at_wraps(t, np.degrees(wrap(p["theta2"])), 360.0), "C3", lw=1.2,
+                 label=r"$\theta_2$ wrapped to (-180, 180]")
     axes[0].axhspan(-catch, catch, color="C2", alpha=0.15, label=f"catch region |angle| <= {catch:g} deg")
     axes[0].set_ylabel("pendulum (deg)")
     axes[0].set_yticks([-180, -90, 0, 90, 180])
@@ -119,12 +121,14 @@ def animation(run, path, until=None, fps=25):
     until = t[-1] if until is None else min(until, t[-1])
     frames = np.searchsorted(t, np.arange(t[0], until + 1e-9, 1.0 / fps))
     scene = Scene(l1=float(run.parameters.get("plant.l1", 0.16)), l2=2 * float(run.parameters.get("plant.c2", 0.08)),
-                  trace=fps)
+                  frame_period=1.0 / fps)
+
+    window = f"shown: {t[0]:g}-{until:.1f} s of {t[-1] - t[0]:g} s" if until < t[-1] else "the whole run"
 
     def draw(k):
         return scene.draw(p["theta1"][k], p["theta2"][k],
-                          f"t = {t[k]:.2f} s   {'balance' if mode[k] == 1 else 'swing-up'}   "
-                          f"u = {run.controller['u'][k]:+.1f} V")
+                          f"t = {t[k]:.2f} s  {'balance' if mode[k] == 1 else 'swing-up'}  "
+                          f"u = {run.controller['u'][k]:+.1f} V\n({window})")
 
     anim = FuncAnimation(scene.figure, draw, frames=frames, blit=False)
     anim.save(path, writer=PillowWriter(fps=fps), dpi=scene.dpi)
@@ -145,7 +149,8 @@ def swing_up(args):
     swing_up_figure(run, out / "swing_up.png")
     print("writing the animation ...")
     catch = m["time to catch (s)"]
-    animation(run, out / "swing_up.gif", until=(catch + 2.0) if np.isfinite(catch) else 6.0)
+    until = min((catch + 2.0) if np.isfinite(catch) else 6.0, run.time[-1])
+    animation(run, out / "swing_up.gif", until=until)
     rows = [[k, f"{v:.4g}" if isinstance(v, float) else str(v)] for k, v in m.items()]
     text = text_table(["swing-up", "value"], rows)
     md = ["# Swing-up from hanging rest, catch and balance", "",
@@ -155,7 +160,10 @@ def swing_up(args):
           "- a swing is a half oscillation of the pendulum (turning points before the first catch);",
           "- settling after the catch: the last exit of the wrapped pendulum angle (and of the arm angle) "
           f"from +-{metrics.BAND} rad, minus the time of the catch.", "",
-          "![swing-up](swing_up.png)", "", "![animation](swing_up.gif)", ""]
+          "![swing-up](swing_up.png)", "",
+          f"The animation shows t = {run.time[0]:g} to {until:.1f} s of the {run.time[-1] - run.time[0]:g} s run "
+          f"({'until 2 s after the catch' if np.isfinite(catch) else 'no catch: its first 6 s'}; the whole run is "
+          "in swing_up.csv and the figure above):", "", "![animation](swing_up.gif)", ""]
     (out / "report.md").write_text("\n".join(md))
     return text + f"\n\nwritten to {out}: report.md, swing_up.png, swing_up.gif, swing_up.csv"
 

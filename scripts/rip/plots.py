@@ -68,6 +68,32 @@ def zoom_end(curves):
     return min(t_end, t0 + 1.25 * (last - t0) + 0.05 * (t_end - t0))
 
 
+def fit_y(ax, t_lo, t_hi, include=(), margin=0.08):
+    """The y axis fitted to the curves over the time window shown (and the values `include`):
+    a run that diverges after the window does not flatten what is shown."""
+    lo, hi = np.inf, -np.inf
+    for line in ax.get_lines():
+        x, y = (np.asarray(v, dtype=float) for v in line.get_data())
+        if len(x) <= 2:  # axhline and axvline: not data
+            continue
+        seen = y[(x >= t_lo) & (x <= t_hi) & np.isfinite(y)]
+        if len(seen):
+            lo, hi = min(lo, seen.min()), max(hi, seen.max())
+    for v in include:
+        lo, hi = min(lo, v), max(hi, v)
+    if np.isfinite(lo) and np.isfinite(hi):
+        pad = margin * (hi - lo) if hi > lo else max(abs(hi), 1.0) * margin
+        ax.set_ylim(lo - pad, hi + pad)
+
+
+def broken_at_wraps(t, y, period):
+    """(t, y) with a NaN between samples where a wrapped angle jumps by more than half a
+    period, so that its plot breaks there instead of drawing a vertical line across."""
+    t, y = np.asarray(t, dtype=float), np.asarray(y, dtype=float)
+    jumps = np.flatnonzero(np.abs(np.diff(y)) > period / 2) + 1
+    return np.insert(t, jumps, np.nan), np.insert(y, jumps, np.nan)
+
+
 def _span_note(t0, shown, t_end):
     return "" if shown >= t_end else f" (first {shown - t0:.3g} s of {t_end - t0:.3g} s; the whole run in the CSV)"
 
@@ -109,6 +135,8 @@ def angles(runs, path, title):
         ax.legend(loc="best", fontsize=8)
     axes[-1].set_xlabel("time (s)")
     axes[-1].set_xlim(t0, shown)
+    for ax in axes:
+        fit_y(ax, t0, shown, include=(-metrics.BAND, metrics.BAND))
     fig.suptitle(title + _span_note(t0, shown, t_end), fontsize=11)
     fig.tight_layout()
     fig.savefig(path, dpi=120)
@@ -146,6 +174,9 @@ def voltage(runs, path, title="Control voltage u = -K (x(t_k) - x_ref), held ove
     axes[0].set_xlim(t0, shown)
     axes[0].set_title("(a) the run" + _span_note(t0, shown, t_end), loc="left", fontsize=10)
     axes[1].set_xlim(b0, b0 + first)
+    shown_limits = [v for u_max in limits if np.isfinite(u_max) for v in (-u_max, u_max)]
+    fit_y(axes[0], t0, shown, include=shown_limits)
+    fit_y(axes[1], b0, b0 + first, include=shown_limits)
     axes[1].set_title(f"(b) the first {first:.3g} s" + (f" after the set-point step at {b0:g} s" if steps else ""),
                       loc="left", fontsize=10)
     fig.suptitle(title, fontsize=11)

@@ -17,17 +17,20 @@ def pendulum_points(theta1, theta2, l1, l2):
 
 class Scene:
     """One figure; draw() moves the links to an arm angle and a pendulum angle (rad) and writes
-    a caption; rgb() is the frame as an (height, width, 3) uint8 array."""
+    a caption; rgb() is the frame as an (height, width, 3) uint8 array. Frames come every
+    frame_period seconds; the trace shows the pendulum tip over the last trace_seconds."""
 
-    def __init__(self, l1=0.16, l2=0.16, size=5.0, dpi=80, trace=25):
-        self.l1, self.l2, self.dpi, self.trace_length = l1, l2, dpi, trace
+    def __init__(self, l1=0.16, l2=0.16, frame_period=0.04, trace_seconds=1.0, size=6.0, dpi=80):
+        self.l1, self.l2, self.dpi = l1, l2, dpi
+        self.trace_length = max(1, int(round(trace_seconds / frame_period)))
         reach = 1.15 * (l1 + l2)
         self.figure = Figure(figsize=(size, size), dpi=dpi)
-        ax = self.figure.add_subplot(projection="3d")
+        # the caption above, the legend below, the axes and their labels in between
+        ax = self.figure.add_axes((0.04, 0.14, 0.88, 0.74), projection="3d")
         ax.set_xlim(-reach, reach)
         ax.set_ylim(-reach, reach)
         ax.set_zlim(-1.1 * l2, 1.1 * l2)
-        ax.set_box_aspect((1, 1, 1.1 * l2 / reach))
+        ax.set_box_aspect((1, 1, 1.1 * l2 / reach), zoom=0.9)
         ax.set_xlabel("x (m)", fontsize=10)
         ax.set_ylabel("y (m)", fontsize=10)
         ax.set_zlabel("z (m)", fontsize=10)
@@ -36,12 +39,13 @@ class Scene:
         self.arm, = ax.plot([], [], [], color="C0", lw=4)
         self.pendulum, = ax.plot([], [], [], color="C3", lw=3, marker="o", markevery=[1], markersize=6)
         self.trace, = ax.plot([], [], [], color="C3", lw=0.8, alpha=0.5)
-        ax.legend(handles=[Line2D([], [], color="0.4", lw=4, label="motor"),
-                           Line2D([], [], color="C0", lw=4, label="arm (theta1)"),
-                           Line2D([], [], color="C3", lw=3, label="pendulum (theta2, 0 = up)"),
-                           Line2D([], [], color="C3", lw=0.8, alpha=0.5, label="pendulum tip, last 1 s")],
-                  loc="upper right", fontsize=9, framealpha=0.8)
-        self.caption = ax.text2D(0.02, 0.02, "", transform=ax.transAxes, fontsize=11)
+        self.figure.legend(handles=[Line2D([], [], color="0.4", lw=4, label="motor"),
+                                    Line2D([], [], color="C0", lw=4, label="arm (theta1)"),
+                                    Line2D([], [], color="C3", lw=3, label="pendulum (theta2, 0 = up)"),
+                                    Line2D([], [], color="C3", lw=0.8, alpha=0.5,
+                                           label=f"pendulum tip, last {trace_seconds:g} s")],
+                           loc="lower center", ncol=2, fontsize=10, frameon=False)
+        self.caption = self.figure.text(0.04, 0.97, "", va="top", fontsize=12)
         self.ends = []
 
     def draw(self, theta1, theta2, caption=""):
