@@ -143,6 +143,13 @@ def parse_args(argv, prog="python -m rip"):
         if given in own_options and own_options[given] != args.scenario:
             p.error(f"{given} is an option of --scenario {own_options[given]}; --scenario {args.scenario} "
                     "does not take it")
+    if args.scenario == "design-space":
+        given = {a.split("=", 1)[0] for a in argv}
+        if "--seed" in given and "robustness" not in args.analyses:
+            p.error(f"--seed draws the samples of the robustness analysis; --analyses {' '.join(args.analyses)} "
+                    "does not run it")
+        if "--workers" in given and args.scheduler:
+            p.error("--workers sizes the LocalCluster made here; with --scheduler the scheduler's own workers run")
     # What was given, whatever it equals (a scenario with defaults of its own honours an explicit value).
     args.given = {name for name in ("x0", "stop_time", "step", "ordering") if getattr(args, name) is not None}
     args.x0 = list(paper.X0) if args.x0 is None else args.x0
@@ -163,9 +170,20 @@ def parse_args(argv, prog="python -m rip"):
     if args.engine is not None and args.scenario not in ENGINE_SCENARIOS:
         p.error(f"--engine is for {', '.join(ENGINE_SCENARIOS)} (with --design runs); --scenario {args.scenario} "
                 "runs on fmpy")
+    if args.ref is not None and args.scenario != "paper":
+        p.error(f"--ref is for the paper's experiment and --design runs; --scenario {args.scenario} "
+                + ("follows its own square wave (the ArmReference FMU)" if args.scenario == "tracking"
+                   else "keeps the arm's set-point at 0"))
     if args.ref is not None and args.ref[1] >= args.stop_time:
         p.error(f"--ref {args.ref[0]:g}@{args.ref[1]:g}: the set-point step at {args.ref[1]:g} s is not inside the "
                 f"run (--stop-time {args.stop_time:g})")
+    if args.scenario == "tracking" and "stop_time" in args.given:
+        from .manoeuvres import TRACKING_SHORTEST
+
+        if args.stop_time < TRACKING_SHORTEST:
+            p.error(f"--stop-time {args.stop_time:g}: the tracking scenario measures the square wave's transitions, "
+                    f"the first of which needs the run to last {TRACKING_SHORTEST:g} s (its jump at 1 s and half a "
+                    "period after it)")
     if args.horizon is not None and not 1 <= args.horizon <= 1000:
         p.error(f"--horizon {args.horizon}: the MPC predicts 1 to 1000 steps")
     args.warnings = []

@@ -26,6 +26,8 @@ SWING_UP_STOP = 8.0
 SQUARE = {"profile": "square", "amplitude": float(np.radians(30.0)), "period": 8.0, "offset": 0.0,
           "start_time": 1.0}
 TRACKING_STOP = 17.0  # two periods after the start
+# The shortest tracking run with a transition to measure: the first jump and half a period after it.
+TRACKING_SHORTEST = SQUARE["start_time"] + SQUARE["period"] / 2
 
 
 def wrap(angle):
