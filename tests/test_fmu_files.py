@@ -18,6 +18,9 @@ from lxml import etree
 
 from rip import compatibility, master
 
+# fmpy.cross_check imports scipy.ndimage.filters, which scipy deprecates: theirs, not ours
+pytestmark = pytest.mark.filterwarnings("ignore:Please import:DeprecationWarning")
+
 FMUS = compatibility.fmu_files()
 IDS = [f"{path.stem}-{version}" for version, path in FMUS]
 SCHEMA = master.Path(fmpy.__file__).parent / "schema" / "fmi3" / "fmi3TerminalsAndIcons.xsd"

@@ -1,4 +1,5 @@
-"""rip.metrics' fast path equals its definition.
+"""rip.metrics' fast path equals its definition, and the native metrics (cosim's metrics
+module, which sweeps compute beside each run) equal rip.metrics.
 
 compute() finds each first crossing by solving the pieces of the Hermite interpolant in time
 order until one has a root; compute(exhaustive=True) takes it from every crossing of the run,
@@ -63,3 +64,30 @@ def test_first_crossing_is_the_first_of_all_crossings(runs):
                 expected = later.min() if len(later) else np.nan
                 np.testing.assert_allclose(y.first_crossing((level,), after), expected, rtol=1e-13,
                                            err_msg=f"{name}: level {level}, after {after}")
+
+
+def native_metrics(result):
+    import rip_cosim
+
+    p, c = result.plant, result.controller
+    return rip_cosim.metrics(*(list(map(float, v)) for v in (result.time, p["theta1"], p["theta2"], p["omega1"],
+                                                            p["omega2"], c["u"], c["effort"], c["cost"])),
+                             set_point=list(map(float, metrics.set_point_of(result))))
+
+
+def test_the_native_metrics_equal_rip_metrics(runs):
+    """On the nine kinds of run, to 1e-12 (the same operations in the same order, but the
+    cubics' roots bisected where rip.metrics takes numpy's companion-matrix eigenvalues)."""
+    for name, result in runs.items():
+        python, native = metrics.compute(result), native_metrics(result)
+        assert list(native) == list(metrics.KEYS)
+        for key in metrics.KEYS:
+            np.testing.assert_allclose(native[key], python[key], rtol=1e-12, atol=1e-12, err_msg=f"{name}: {key}")
+        assert native["settled"] is python["settled"]
+
+
+def test_the_native_metrics_refuse_signals_of_other_lengths():
+    import rip_cosim
+
+    with pytest.raises(rip_cosim.CosimError, match="every signal needs the 3 points of time"):
+        rip_cosim.metrics([0, 1, 2], [0] * 3, [0] * 3, [0] * 3, [0] * 3, [0] * 2, [0] * 3, [0] * 3)

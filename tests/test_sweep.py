@@ -204,15 +204,48 @@ def test_lqr_q3_has_the_least_q3_cost_of_the_energy_designs():
     assert (table["cost"].iloc[1:] > q3_cost).all(), table["cost"].to_list()
 
 
-def test_native_engine_sweep_equals_the_fmpy_sweep(swept):
-    """The native master's batches (one native call per batch) give the fmpy engine's rows bit for bit."""
+@pytest.mark.parametrize("threads", [1, 2])
+def test_native_engine_sweep_equals_the_fmpy_sweep(swept, threads):
+    """The native master's batches (one native call per batch, on one or two threads per task)
+    give the fmpy engine's runs: the gains and parameters bit for bit, the metrics (computed in
+    the native call) to 1e-12 of rip.metrics on the fmpy runs."""
     pytest.importorskip("rip_cosim", reason="the native engine is built by ./scripts/build")
-    native = rs.sweep(POINTS, engine="native", n_workers=2, batch_size=3, progress=False)
+    native = rs.sweep(POINTS, engine="native", n_workers=1, batch_size=3, progress=False, threads=threads)
     assert list(native["engine"]) == ["native"] * len(POINTS)
     assert list(native["status"] == "ok") == list(swept["status"] == "ok")
     numeric = [c for c in swept.columns if c not in ("engine", "status", "meta.label", "design", "ordering")]
     for col in numeric:
-        np.testing.assert_array_equal(native[col].astype(float), swept[col].astype(float), err_msg=col)
+        if col in metrics.KEYS:
+            np.testing.assert_allclose(native[col].astype(float), swept[col].astype(float), rtol=1e-12,
+                                       atol=1e-12, err_msg=col)
+        else:
+            np.testing.assert_array_equal(native[col].astype(float), swept[col].astype(float), err_msg=col)
+
+
+def test_threads_give_the_runs_one_by_one_bit_for_bit():
+    """rip_cosim's run_batch on several threads: the trajectories of single runs bit for bit,
+    and with metrics=True the native metrics of those trajectories, without them."""
+    import rip_cosim
+
+    from rip.native import Loop
+
+    loop = Loop.cached()
+    sets = [[("plant", "m2", 0.022 * (1 + 0.03 * i)), ("plant", "theta2_0", 0.05 + 0.01 * i)] for i in range(7)]
+    kw = dict(stop_time=1.0, step=1e-3, record=list(metrics.NEEDS))
+    single = [loop.system.run(1.0, 1e-3, parameters=s, record=list(metrics.NEEDS)) for s in sets]
+    for threads in (1, 2, 3):
+        batch = loop.system.run_batch(sets, threads=threads, **kw)
+        assert [b["values"] for b in batch] == [r["values"] for r in single]
+        measured = loop.system.run_batch(sets, threads=threads, metrics=True, **kw)
+        for run, m in zip(single, measured, strict=True):
+            assert m["values"] == b""  # no trajectory travels
+            table = np.frombuffer(run["values"]).reshape(run["rows"], -1)
+            col = {name: [float(x) for x in table[:, run["columns"].index(name)]] for name in metrics.NEEDS}
+            time = [float(t) for t in np.frombuffer(run["time"])]
+            expected = rip_cosim.metrics(time, *(col[n] for n in metrics.NEEDS))
+            assert m["metrics"] == pytest.approx(expected, rel=0, abs=0, nan_ok=True)
+    with pytest.raises(rip_cosim.CosimError, match="threads 0"):
+        loop.system.run_batch(sets, threads=0, **kw)
 
 
 def test_the_design_space_report_states_its_scale_and_grids():

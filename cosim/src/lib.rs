@@ -19,8 +19,10 @@
 //! - [`system`] checks the coupling against the FMUs and runs it in one of
 //!   three orderings, call for call as the Python master `scripts/rip/master.py`.
 
+pub mod batch;
 pub mod fmu;
 pub mod log;
+pub mod metrics;
 pub mod model_description;
 pub mod plants;
 pub mod replay;

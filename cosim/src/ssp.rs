@@ -24,6 +24,15 @@ pub enum Value {
 }
 
 impl Value {
+    /// A number's value as a float (None for a Boolean or a text).
+    pub fn as_f64(&self) -> Option<f64> {
+        match *self {
+            Value::Real(x) => Some(x),
+            Value::Integer(i) => Some(i as f64),
+            _ => None,
+        }
+    }
+
     /// A value typed as written on a command line (`50`, `1e-3`, `true`, `dlqr`):
     /// the FMU variable's type decides its meaning when it is set.
     pub fn parse(text: &str) -> Value {

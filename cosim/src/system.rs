@@ -1078,15 +1078,22 @@ struct Drive {
     at: f64,
 }
 
+/// A stepped input's value at the communication point t (grid step h): as
+/// the Python master computes it, `after` from the first point t >= at - 1e-9 h.
+fn stepped(before: f64, after: f64, at: f64, t: f64, h: f64) -> f64 {
+    if t >= at - 1e-9 * h { after } else { before }
+}
+
 impl Drive {
-    /// Its value at the communication point t (grid step h): as the Python
-    /// master computes it, `after` from the first point t >= at - 1e-9 h.
     fn value(&self, t: f64, h: f64) -> f64 {
-        if t >= self.at - 1e-9 * h {
-            self.after
-        } else {
-            self.before
-        }
+        stepped(self.before, self.after, self.at, t, h)
+    }
+}
+
+impl StepInput {
+    /// Its value at the communication point t of a grid of step h.
+    pub fn value_at(&self, t: f64, h: f64) -> f64 {
+        stepped(self.before, self.after, self.at, t, h)
     }
 }
 

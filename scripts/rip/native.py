@@ -17,6 +17,7 @@ import numpy as np
 
 from .master import (CONNECTIONS, CONTROLLER_FMU, ORDERINGS, PLANT_FMU, REFERENCE_CONNECTIONS, STATUS_NAMES, Result,
                      SimulationError, StepRefused, _to_structured, scenario, unknown_variable)
+from .metrics import NEEDS
 
 try:
     import rip_cosim
@@ -160,6 +161,33 @@ class Loop:
                 raise error
             results.append(error)
         return results
+
+    def run_batch_metrics(self, scenarios, stop_time=10.0, step=1e-3, ordering="gauss-seidel", start_time=0.0,
+                          threads=1):
+        """Many runs in one native call on `threads` threads, their metrics computed there (the
+        definitions of rip.metrics, in cosim's metrics module): no trajectory comes back. Returns
+        one dict per scenario, in order: `gains` (K1..K4), `metrics` ({rip.metrics.KEYS: value},
+        None for a run that stopped) and `error` (None, or what stopped the run)."""
+        if self.has_reference:
+            raise ValueError("run_batch_metrics runs the plant-controller loop: use a Loop without reference_fmu")
+        if not (isinstance(threads, int) and threads >= 1):
+            raise ValueError(f"threads {threads!r}: must be a whole number >= 1")
+        _check_grid(ordering, stop_time, step, start_time)
+        sets = [self._checked(_parameters(*scenario(**s))) for s in scenarios]
+        gains = [f"controller.K{i}" for i in range(1, 5)]
+        try:
+            raws = self.system.run_batch(sets, stop_time, step, ordering, start_time, record=list(NEEDS),
+                                         after_init=gains, threads=threads, metrics=True)
+        except rip_cosim.CosimError as e:
+            raise SimulationError(str(e)) from e
+        out = []
+        for raw in raws:
+            after_init = dict(raw["after_init"])
+            failed = raw["error"] is not None
+            out.append({"gains": np.array([after_init.get(k, np.nan) for k in gains]),
+                        "metrics": None if failed else raw["metrics"],
+                        "error": _refused(raw, None, None) if failed else None})
+        return out
 
     def _checked(self, parameters):
         """The parameters, each name one its component has (else the error the fmpy engine raises)."""

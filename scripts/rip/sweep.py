@@ -19,6 +19,7 @@ come back in the order of the points.
 """
 
 import math
+import os
 import sys
 from contextlib import contextmanager
 from pathlib import Path
@@ -88,9 +89,10 @@ def run_point(point, engine="fmpy"):
     return _row(point, engine, result)
 
 
-def _native_rows(points):
-    """The rows of a batch through the native master's run_batch: one native call per group of
-    points that share the time grid and ordering (the FMUs loaded once per worker process)."""
+def _native_rows(points, threads=1):
+    """The rows of a batch through the native master: one native call per group of points that
+    share the time grid and ordering, on `threads` threads, the metrics computed in the call
+    (cosim's metrics module, rip.metrics' definitions): no trajectory moves through Python."""
     from .native import Loop
 
     loop = Loop.cached()
@@ -103,20 +105,26 @@ def _native_rows(points):
         groups.setdefault(grid, []).append((i, kw))
     for (stop_time, step, ordering), members in groups.items():
         try:
-            results = loop.run_batch([kw for _, kw in members], stop_time=stop_time, step=step, ordering=ordering,
-                                     errors="keep", record=metrics.NEEDS)
+            outcomes = loop.run_batch_metrics([kw for _, kw in members], stop_time=stop_time, step=step,
+                                              ordering=ordering, threads=threads)
         except (SimulationError, ValueError, KeyError) as e:  # the whole group refused: one row each
-            results = [e] * len(members)
-        for (i, _), result in zip(members, results, strict=True):
-            failed = isinstance(result, Exception)
-            rows[i] = _row(points[i], "native", error=result) if failed else _row(points[i], "native", result)
+            outcomes = [{"error": e}] * len(members)
+        for (i, _), outcome in zip(members, outcomes, strict=True):
+            if outcome["error"] is not None:
+                rows[i] = _row(points[i], "native", error=outcome["error"])
+                continue
+            row = dict(points[i], engine="native")
+            row.update({f"K{k}": float(g) for k, g in enumerate(outcome["gains"], start=1)})
+            row["status"] = "ok"
+            row.update(outcome["metrics"])
+            rows[i] = row
     return rows
 
 
-def run_batch(points, engine="fmpy"):
-    """One Dask task: the rows of a batch of points, run one after the other."""
+def run_batch(points, engine="fmpy", threads=1):
+    """One Dask task: the rows of a batch of points (native: on `threads` threads)."""
     if engine == "native":
-        return _native_rows(points)
+        return _native_rows(points, threads)
     return [run_point(p, engine) for p in points]
 
 
@@ -140,6 +148,11 @@ def worker_count(text):
     if value < 1:
         raise argparse.ArgumentTypeError(f"{text!r}: a LocalCluster needs at least 1 worker")
     return value
+
+
+def cores():
+    """The cores this process may run on."""
+    return len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1)
 
 
 def local_cluster(n_workers=DEFAULT_WORKERS):
@@ -167,7 +180,7 @@ def dask_client(scheduler=None, n_workers=DEFAULT_WORKERS):
 
 
 def sweep(points, engine=None, scheduler=None, client=None, n_workers=DEFAULT_WORKERS, batch_size=None,
-          progress=True):
+          progress=True, threads=None):
     """Run every point on Dask and return a pandas DataFrame, one row per point, in order.
 
     engine: 'native' or 'fmpy' (None: default_engine()).
@@ -178,6 +191,8 @@ def sweep(points, engine=None, scheduler=None, client=None, n_workers=DEFAULT_WO
     Neither: a LocalCluster with n_workers single-threaded processes, closed at the end.
     progress: show dask.distributed's progress bar while the tasks run, when standard output is
       a terminal (in a log file its redrawing would be thousands of lines).
+    threads: native runs at once in each task (None: the cores of this machine shared among the
+      workers of a LocalCluster here, 1 on a scheduler's); the rows are the same bits.
     """
     points = [dict(p) for p in points]
     for p in points:
@@ -187,9 +202,14 @@ def sweep(points, engine=None, scheduler=None, client=None, n_workers=DEFAULT_WO
         raise ValueError(f"engine {engine!r}: must be one of {ENGINES}")
     if scheduler is not None and client is not None:
         raise ValueError("give scheduler or client, not both")
+    if threads is not None and not (isinstance(threads, int) and threads >= 1):
+        raise ValueError(f"threads {threads!r}: must be a whole number >= 1")
     if client is None:
+        if threads is None and scheduler is None:
+            threads = max(1, cores() // n_workers)
         with dask_client(scheduler, n_workers) as own:
-            return sweep(points, engine=engine, client=own, batch_size=batch_size, progress=progress)
+            return sweep(points, engine=engine, client=own, batch_size=batch_size, progress=progress,
+                         threads=threads)
 
     import pandas as pd
     from dask.distributed import progress as progress_bar
@@ -197,7 +217,7 @@ def sweep(points, engine=None, scheduler=None, client=None, n_workers=DEFAULT_WO
     workers = max(1, len(client.scheduler_info(n_workers=-1)["workers"]))
     size = batch_size or default_batch_size(len(points), workers)
     # pure=False: a run is a computation to do, never a cached result of another task
-    futures = client.map(run_batch, batches(points, size), engine=engine, pure=False)
+    futures = client.map(run_batch, batches(points, size), engine=engine, threads=threads or 1, pure=False)
     if progress and sys.stdout.isatty():
         progress_bar(futures)
         print()
@@ -245,22 +265,49 @@ def pareto_front(x, y):
     return front
 
 
-def benchmark(n_runs, engine=None, scheduler=None, n_workers=DEFAULT_WORKERS, stop_time=10.0):
-    """Wall time of n_runs of the paper's loop (LQR Q3, 1 ms steps), each with its own pendulum
-    mass (so no two runs are the same), through sweep(); returns (seconds, table)."""
+def benchmark_points(n_runs, stop_time=10.0):
+    """n_runs of the paper's loop (LQR Q3, 1 ms steps), each with its own pendulum mass (so no
+    two runs are the same)."""
+    masses = np.linspace(0.9, 1.1, n_runs) * 0.022
+    return [{"design": "dlqr", "stop_time": stop_time, "plant.m2": m} for m in masses]
+
+
+def benchmark(n_runs, engine=None, scheduler=None, n_workers=DEFAULT_WORKERS, stop_time=10.0, threads=None):
+    """Wall time of n_runs of benchmark_points through sweep(); returns (seconds, table)."""
     import time
 
-    masses = np.linspace(0.9, 1.1, n_runs) * 0.022
-    points = [{"design": "dlqr", "stop_time": stop_time, "plant.m2": m} for m in masses]
+    points = benchmark_points(n_runs, stop_time)
+    if threads is None and scheduler is None:
+        threads = max(1, cores() // n_workers)
     with dask_client(scheduler, n_workers) as client:
         start = time.perf_counter()
-        table = sweep(points, engine=engine, client=client)
+        table = sweep(points, engine=engine, client=client, threads=threads)
         seconds = time.perf_counter() - start
     return seconds, table
 
 
+def fmus_alone_per_run(points, sample=40):
+    """CPU seconds per run of the FMUs alone (each stepped through the run with its inputs
+    replayed, nothing read: the floor of any master), the mean over `sample` of the points."""
+    from .native import Loop, _parameters
+    from .master import scenario
+
+    loop = Loop.cached()
+    chosen = points[:: max(1, len(points) // sample)][:sample]
+    total = 0.0
+    for point in chosen:
+        kw = simulate_kwargs(point)
+        stop_time, step = kw.pop("stop_time", 10.0), kw.pop("step", 1e-3)
+        kw.pop("ordering", None)
+        parameters = _parameters(*scenario(**kw))
+        total += sum(s for _, s in loop.system.fmus_alone(stop_time, step, parameters=parameters,
+                                                          record=list(metrics.NEEDS)))
+    return total / len(chosen)
+
+
 def main(argv=None):
-    """python -m rip.sweep --runs 10000: the measured wall time of a sweep."""
+    """python -m rip.sweep --runs 10000: the measured wall time of a sweep, beside the bound the
+    FMUs alone set on this machine's cores."""
     import argparse
 
     p = argparse.ArgumentParser(prog="python -m rip.sweep", description=main.__doc__)
@@ -269,13 +316,27 @@ def main(argv=None):
     p.add_argument("--engine", choices=ENGINES, help="default: native where built, else fmpy")
     p.add_argument("--scheduler", metavar="ADDRESS", help="an existing Dask scheduler (default: a LocalCluster)")
     p.add_argument("--workers", type=worker_count, default=DEFAULT_WORKERS, help="LocalCluster worker processes (default 2)")
+    p.add_argument("--threads", type=worker_count,
+                   help="native runs at once per task (default: the cores shared among the workers)")
     args = p.parse_args(argv)
-    seconds, table = benchmark(args.runs, args.engine, args.scheduler, args.workers, args.stop_time)
+    if args.runs < 1 or not args.stop_time > 0:
+        p.error("--runs must be at least 1 and --stop-time positive")
+    if args.scheduler and args.workers != DEFAULT_WORKERS:
+        p.error("--workers sizes the LocalCluster made here; with --scheduler its own workers run")
+    threads = args.threads or (1 if args.scheduler else max(1, cores() // args.workers))
+    seconds, table = benchmark(args.runs, args.engine, args.scheduler, args.workers, args.stop_time, threads)
     ok = int((table["status"] == "ok").sum())
-    where = args.scheduler or f"a LocalCluster of {args.workers} workers"
-    print(f"{args.runs} runs of {args.stop_time:g} s (LQR Q3, 1 ms steps, {table['engine'].iloc[0]} engine, "
-          f"metrics included) on {where}: {seconds:.1f} s wall time, {1e3 * seconds / args.runs:.2f} ms per run, "
-          f"{ok} ok")
+    engine = table["engine"].iloc[0]
+    where = args.scheduler or f"a LocalCluster of {args.workers} workers x {threads} threads"
+    print(f"{args.runs} runs of {args.stop_time:g} s (LQR Q3, 1 ms steps, {engine} engine, metrics included) on "
+          f"{where}: {seconds:.1f} s wall time, {1e3 * seconds / args.runs:.2f} ms per run, {ok} ok")
+    if engine == "native" and not args.scheduler:
+        alone = fmus_alone_per_run(benchmark_points(args.runs, args.stop_time))
+        n = cores()
+        bound = alone * args.runs / n
+        print(f"the FMUs alone: {1e3 * alone:.2f} ms of CPU per run (mean of a sample of the same runs), so "
+              f"{bound:.1f} s on {n} cores: the sweep runs at {100 * bound / seconds:.0f} % of that bound "
+              f"(target >= 75 %; >= 10^4 runs in <= 60 s)")
     return 0
 
 

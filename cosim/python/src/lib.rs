@@ -346,7 +346,12 @@ impl System {
     /// message in `error` and the data until then; a parameter set that cannot
     /// be applied raises CosimError before anything runs. step_inputs as in
     /// `run`, the same for every run.
-    #[pyo3(signature = (parameter_sets, stop_time, step, ordering = "gauss-seidel", start_time = 0.0, record = None, after_init = None, step_inputs = None))]
+    ///
+    /// threads: runs at once, each on instances of its own (the same bits as
+    /// one by one). metrics: each run's metrics (cosim's `metrics`, the
+    /// definitions of rip.metrics) under `metrics`, computed here, and no
+    /// trajectory (`values` empty): the record must hold rip.metrics.NEEDS.
+    #[pyo3(signature = (parameter_sets, stop_time, step, ordering = "gauss-seidel", start_time = 0.0, record = None, after_init = None, step_inputs = None, threads = 1, metrics = false))]
     #[allow(clippy::too_many_arguments)]
     fn run_batch<'py>(
         &self,
@@ -359,7 +364,12 @@ impl System {
         record: Option<Vec<String>>,
         after_init: Option<Vec<String>>,
         step_inputs: Option<Vec<(String, f64, f64, f64)>>,
+        threads: usize,
+        metrics: bool,
     ) -> PyResult<Bound<'py, PyList>> {
+        if threads == 0 {
+            return Err(CosimError::new_err("threads 0: at least one is needed"));
+        }
         let settings = Settings {
             stop_time,
             step,
@@ -373,16 +383,41 @@ impl System {
         for set in parameter_sets.try_iter()? {
             all.push(settings.with(parameters_of(Some(&set?))?));
         }
-        let outcomes: Vec<Result<cosim::Run, cosim::Failure>> =
-            py.detach(|| all.iter().map(|s| self.inner.run(s)).collect());
+        type Measured = (
+            Result<cosim::Run, cosim::Failure>,
+            Option<Result<[f64; 18], String>>,
+        );
+        let outcomes: Vec<Measured> = py.detach(|| {
+            let runs = cosim::batch::run_all(&self.inner, &all, threads);
+            runs.into_iter()
+                .zip(&all)
+                .map(|(outcome, s)| {
+                    let measured = match (&outcome, metrics) {
+                        (Ok(run), true) => Some(cosim::batch::metrics_of(run, s)),
+                        (Err(failure), true) => failure
+                            .partial
+                            .as_ref()
+                            .map(|run| cosim::batch::metrics_of(run, s)),
+                        (_, false) => None,
+                    };
+                    (outcome, measured)
+                })
+                .collect()
+        });
         let list = PyList::empty(py);
-        for outcome in outcomes {
-            match outcome {
-                Ok(run) => list.append(run_to_py(py, &run, None)?)?,
+        for (outcome, measured) in outcomes {
+            let strip = |mut run: cosim::Run| {
+                if metrics {
+                    run.recording.values.clear(); // the metrics travel, not the trajectory
+                }
+                run
+            };
+            let d = match outcome {
+                Ok(run) => run_to_py(py, &strip(run), None)?,
                 Err(failure) => {
                     let message = failure.error.to_string();
                     let run = failure.partial.map(|r| *r).unwrap_or_default();
-                    let d = run_to_py(py, &run, Some(message))?;
+                    let d = run_to_py(py, &strip(run), Some(message))?;
                     if let cosim::Error::StepRefused {
                         component,
                         time,
@@ -393,9 +428,15 @@ impl System {
                     {
                         d.set_item("refused", (component, time, step, status, messages))?;
                     }
-                    list.append(d)?;
+                    d
                 }
+            };
+            match measured {
+                Some(Ok(m)) => d.set_item("metrics", metrics_to_py(py, &m)?)?,
+                Some(Err(why)) => d.set_item("metrics_error", why)?,
+                None => {}
             }
+            list.append(d)?;
         }
         Ok(list)
     }
@@ -445,6 +486,60 @@ impl System {
         }
         Ok(list)
     }
+}
+
+/// {key: value} in the order of cosim::metrics::KEYS (settled a bool).
+fn metrics_to_py<'py>(py: Python<'py>, m: &[f64; 18]) -> PyResult<Bound<'py, PyDict>> {
+    let d = PyDict::new(py);
+    for (key, &value) in cosim::metrics::KEYS.iter().zip(m) {
+        if *key == "settled" {
+            d.set_item(key, value != 0.0)?;
+        } else {
+            d.set_item(key, value)?;
+        }
+    }
+    Ok(d)
+}
+
+/// The metrics of one run's signals (cosim's `metrics`): what a sweep
+/// computes beside each run, for a caller that has the signals at hand.
+#[pyfunction]
+#[pyo3(signature = (time, theta1, theta2, omega1, omega2, u, effort, cost, set_point = None))]
+#[allow(clippy::too_many_arguments)]
+fn metrics<'py>(
+    py: Python<'py>,
+    time: Vec<f64>,
+    theta1: Vec<f64>,
+    theta2: Vec<f64>,
+    omega1: Vec<f64>,
+    omega2: Vec<f64>,
+    u: Vec<f64>,
+    effort: Vec<f64>,
+    cost: Vec<f64>,
+    set_point: Option<Vec<f64>>,
+) -> PyResult<Bound<'py, PyDict>> {
+    let n = time.len();
+    let lengths = [&theta1, &theta2, &omega1, &omega2, &u, &effort, &cost];
+    if n == 0
+        || lengths.iter().any(|v| v.len() != n)
+        || set_point.as_ref().is_some_and(|s| s.len() != n)
+    {
+        return Err(CosimError::new_err(format!(
+            "metrics: every signal needs the {n} points of time (and at least one)"
+        )));
+    }
+    let m = cosim::metrics::compute(&cosim::metrics::Signals {
+        time: &time,
+        theta1: &theta1,
+        theta2: &theta2,
+        omega1: &omega1,
+        omega2: &omega2,
+        u: &u,
+        effort: &effort,
+        cost: &cost,
+        set_point: set_point.as_deref(),
+    });
+    metrics_to_py(py, &m)
 }
 
 fn f64s_of(bytes: &[u8], what: &str) -> PyResult<Vec<f64>> {
@@ -561,6 +656,7 @@ impl Plants {
 fn rip_cosim(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<System>()?;
     m.add_class::<Plants>()?;
+    m.add_function(wrap_pyfunction!(metrics, m)?)?;
     m.add("CosimError", m.py().get_type::<CosimError>())?;
     m.add("StepError", m.py().get_type::<StepError>())?;
     m.add("ORDERINGS", Ordering::ALL.map(|o| o.name()).to_vec())?;
