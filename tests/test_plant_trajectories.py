@@ -1,6 +1,6 @@
 """Runs of the plant FMU against the scipy DOP853 reference and the conservation laws of docs/model.md section 3.3.
 
-The accuracy target of the issue: theta1 and theta2 within 1e-8 rad of the
+The accuracy target: theta1 and theta2 within 1e-8 rad of the
 reference at every communication point.
 """
 
@@ -14,7 +14,7 @@ from scipy.linalg import expm
 
 import reference
 
-ANGLE_TOL = 1e-8  # rad, the issue's target
+ANGLE_TOL = 1e-8  # rad, the accuracy the plant is held to
 RATE_TOL = 1e-7  # rad/s: velocities carry the angles' error times the ~10/s dynamics
 
 

@@ -49,7 +49,7 @@ def test_the_plant_run_is_the_same_at_every_start_time(child, measured, config, 
     for start in STARTS[1:] + (1e12,):
         _, later = child(plant_run, start, master, PLANT_CONFIGS[config], 1000)
         theta2 = names.index("theta2")
-        # the figure of the issue: theta2 after 0.1 s
+        # the measured figure: theta2 after 0.1 s
         drift = abs(later[99][theta2] - at_zero[99][theta2])
         measured[f"absolute time: |theta2(0.1 s) at start {start:g} - at 0| ({config}, {master})"] = drift
         for n, (a, b) in enumerate(zip(at_zero, later)):

@@ -4,7 +4,7 @@ Scaling Q and R by a common factor multiplies the cost and leaves K unchanged: l
 dlqr must return the same K for every factor from 1e-12 to 1e12, agree with scipy's
 solve_continuous_are / solve_discrete_are wherever scipy's own residual is small, and a
 returned dlqr gain must be optimal on the sampled plant (no worse a cost than any other
-stabilizing gain, e.g. the continuous LQR gain), which the r = 1e14 gain of the issue
+stabilizing gain, e.g. the continuous LQR gain), which an earlier r = 1e14 gain
 (K1 = -2.66e-10 with fmi2OK) was not.
 """
 
@@ -143,7 +143,7 @@ def test_the_issue_cases_give_the_optimal_gain(child, method, q, r, ts):
 
 
 def test_dlqr_r_1e14_arm_gain_is_the_optimum(child):
-    """The issue's case: K1 = -2.66e-10 was returned where the optimum is about -1e-6; the
+    """The case once got wrong: K1 = -2.66e-10 was returned where the optimum is about -1e-6; the
     continuous optimum is exactly -sqrt(q1 / r) = -1e-6 and the sampled one is within 1 %."""
     status, k, messages = child(designed, "dlqr", ch.Q3, 1e14)
     assert status <= 1, messages
