@@ -338,8 +338,15 @@ impl Plants {
     }
 
     fn receive(&self, w: usize) -> Reply {
-        next(&self.workers[w].replies)
-            .ok_or_else(|| settings(format!("worker thread {w} has stopped")))?
+        let worker = &self.workers[w];
+        // A worker with many instances takes longer than a wake-up: the caller sleeps
+        // instead of polling a core the workers need.
+        let reply = if worker.count > POLLED_BATCH {
+            worker.replies.recv().ok()
+        } else {
+            next(&worker.replies)
+        };
+        reply.ok_or_else(|| settings(format!("worker thread {w} has stopped")))?
     }
 }
 
@@ -358,6 +365,9 @@ impl Drop for Plants {
 /// from sleep in some tens of microseconds, longer than a whole action of a
 /// few instances, and the next job usually comes within this time.
 const POLL: Duration = Duration::from_micros(100);
+
+/// Up to this many instances per worker, the caller polls for the answer.
+const POLLED_BATCH: usize = 8;
 
 /// The next message of a queue (None once it is closed): polled for
 /// [`POLL`], yielding the core between polls (the caller and the workers
@@ -421,7 +431,16 @@ fn work(
         .map(|i| format!("plant[{i}]"))
         .collect();
     let mut observation = vec![0.0; spec.observe.len()];
-    while let Some(job) = next(&jobs) {
+    // With many instances a wake-up is small beside the work: sleep between jobs
+    // instead of polling a core the caller needs.
+    let wait = |jobs: &Receiver<Job>| {
+        if count > POLLED_BATCH {
+            jobs.recv().ok()
+        } else {
+            next(jobs)
+        }
+    };
+    while let Some(job) = wait(&jobs) {
         let _ = crate::log::take();
         let mut out = Vec::new();
         let result = match job {
