@@ -15,16 +15,8 @@ use cosim::{Ordering, RunSettings, System};
 
 const RUNS: usize = 31;
 const STOP: f64 = 10.0;
-/// The closed loop's states and input: what rip.metrics needs of a run.
-const STATES_AND_U: [&str; 7] = [
-    "plant.theta1",
-    "plant.theta2",
-    "plant.omega1",
-    "plant.omega2",
-    "controller.u",
-    "controller.effort",
-    "controller.cost",
-];
+/// The closed loop's states and input: what the metrics need of a run.
+const STATES_AND_U: [&str; 7] = cosim::batch::NEEDS;
 
 fn median(mut samples: Vec<f64>) -> f64 {
     samples.sort_by(f64::total_cmp);
