@@ -233,10 +233,17 @@ def test_a_swing_up_episode_starts_hanging():
     (dict(randomize={"m2": (0.03, 0.01)}), "low <= high"),
     (dict(plant={"theta2_0": 0.2}), "set by the environment"),
     (dict(rig="qube"), "not a preset"),
+    (dict(plant={"mass2": 0.03}), "parameter mass2: .* has no such variable"),
 ])
 def test_bad_arguments_are_refused_naming_the_argument(task, message):
     with pytest.raises(ValueError, match=message.replace("(", r"\(")):
         rip_gym.PendulumEnv(**task)
+
+
+@pytest.mark.parametrize("x0", [(0.0, 0.1), (0.0, float("nan"), 0.0, 0.0)])
+def test_a_bad_initial_state_is_refused(x0):
+    with pytest.raises(ValueError, match="x0 = .*: must be four finite numbers"):
+        rip_gym.PendulumEnv().reset(options={"x0": x0})
 
 
 def test_an_action_that_is_not_a_number_is_refused():

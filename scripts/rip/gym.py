@@ -129,8 +129,11 @@ class _Plants:
         self.n = n
         self.steps = int(round(task.control_period / task.physics_step))
         self.max_steps = int(round((task.episode_time or EPISODE_TIME[task.task]) / task.control_period))
-        self.native = rip_cosim.Plants(str(plant_fmu), n, ["u"], list(MEASURED + STATE + ("u_applied",)),
-                                       self.names, task.physics_step, self.steps, threads)
+        try:
+            self.native = rip_cosim.Plants(str(plant_fmu), n, ["u"], list(MEASURED + STATE + ("u_applied",)),
+                                           self.names, task.physics_step, self.steps, threads)
+        except rip_cosim.CosimError as e:  # a plant parameter the FMU does not have: named in the message
+            raise ValueError(f"plant: {e}") from None
         self.rngs = [np.random.default_rng() for _ in range(n)]
         self.rows = np.tile(self.base_row, (n, 1))  # each plant's parameters in its episode
         self.previous = np.zeros((n, 2))  # measured angles at the last step (velocity estimates)
@@ -147,6 +150,8 @@ class _Plants:
     def reset(self, indices, x0=None):
         """Start the episodes of the plants `indices`, each drawing from its own generator: the
         randomized parameters, the initial angle (unless x0 is given) and the noise seed."""
+        if x0 is not None and not (len(x0) == 4 and all(math.isfinite(float(v)) for v in x0)):
+            raise ValueError(f"x0 = {x0!r}: must be four finite numbers (theta1, theta2, omega1, omega2)")
         rows = np.tile(self.base_row, (len(indices), 1))
         up = 0.0 if self.task.task == "balance" else math.pi
         spread = self.task.initial_angle
