@@ -271,3 +271,14 @@ def test_the_ars_example_learns_to_balance():
     assert out.returncode == 0, out.stdout + out.stderr
     assert "balances from theta2 = 0.1 rad" in out.stdout
     assert "learned gain K = [" in out.stdout and "DLQR gain    K = [" in out.stdout
+
+
+@pytest.mark.parametrize("argv, message", [(["--control-period", "0.0025"], "whole multiple of physics_step"),
+                                           (["--rig", "qube"], "not a preset"),
+                                           (["--iterations", "0"], "at least 1")])
+def test_the_ars_example_refuses_bad_options(argv, message, capsys):
+    from rip import learn
+
+    with pytest.raises(SystemExit) as e:
+        learn.main(argv)
+    assert e.value.code == 2 and message in capsys.readouterr().err

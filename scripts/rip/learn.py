@@ -86,6 +86,11 @@ def main(argv=None):
     if args.iterations < 1 or args.directions < 1:
         p.error("--iterations and --directions must be at least 1")
     task = {"task": "balance", "rig": args.rig, "control_period": args.control_period}
+    try:
+        rip_gym.Task(**task).checked()
+        rip_gym.rigs.parameters(args.rig)
+    except ValueError as e:
+        p.error(str(e))
     print(f"ARS on rip.gym balance, rig {args.rig}, control period {args.control_period} s, "
           f"{2 * args.directions} sub-environments per iteration")
     out = ars(task, directions=args.directions, top=max(1, args.directions // 2), iterations=args.iterations,
