@@ -318,10 +318,11 @@ def main(argv=None):
     p.add_argument("--workers", type=worker_count, default=DEFAULT_WORKERS, help="LocalCluster worker processes (default 2)")
     p.add_argument("--threads", type=worker_count,
                    help="native runs at once per task (default: the cores shared among the workers)")
+    argv = sys.argv[1:] if argv is None else list(argv)
     args = p.parse_args(argv)
     if args.runs < 1 or not args.stop_time > 0:
         p.error("--runs must be at least 1 and --stop-time positive")
-    if args.scheduler and args.workers != DEFAULT_WORKERS:
+    if args.scheduler and any(a.split("=", 1)[0] == "--workers" for a in argv):
         p.error("--workers sizes the LocalCluster made here; with --scheduler its own workers run")
     threads = args.threads or (1 if args.scheduler else max(1, cores() // args.workers))
     seconds, table = benchmark(args.runs, args.engine, args.scheduler, args.workers, args.stop_time, threads)
