@@ -203,10 +203,6 @@ impl Plants {
         self.count
     }
 
-    pub fn spec(&self) -> &PlantsSpec {
-        &self.spec
-    }
-
     /// Start the instances `indices` afresh at t = 0 with the parameters
     /// `values` (one row of `spec.parameters.len()` per index); returns
     /// their observations (one row per index) and the FMUs' log messages.

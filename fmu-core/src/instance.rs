@@ -331,27 +331,22 @@ impl<M: Model> Instance<M> {
         ))
     }
 
-    /// Recomputes calculated values if stale; an error with the model's reason if it cannot.
+    /// Recomputes every calculated value if stale; an error with the model's reason if it cannot.
     fn refresh(&mut self, function: &str) -> Result<(), Status> {
-        if self.state.dirty {
-            let state = &mut self.state;
-            if let Err(why) = state.model.calculate(&mut state.values) {
-                return Err(self.fail(
-                    Status::Error,
-                    &format!("{function}: the calculated values cannot be computed: {why}"),
-                ));
-            }
-            state.dirty = false;
-        }
-        Ok(())
+        self.refresh_for(function, None)
     }
 
-    /// Brings at least the calculated values among `vrs` up to date (the model
-    /// may leave others stale, and then they stay due for the next read).
-    fn refresh_for(&mut self, function: &str, vrs: &[u32]) -> Result<(), Status> {
+    /// Brings the calculated values up to date if stale: all of them, or at
+    /// least those among `vrs` (the model may leave others stale, and then they
+    /// stay due for the next read).
+    fn refresh_for(&mut self, function: &str, vrs: Option<&[u32]>) -> Result<(), Status> {
         if self.state.dirty {
             let state = &mut self.state;
-            match state.model.calculate_some(&mut state.values, vrs) {
+            let result = match vrs {
+                None => state.model.calculate(&mut state.values).map(|()| true),
+                Some(vrs) => state.model.calculate_some(&mut state.values, vrs),
+            };
+            match result {
                 Ok(all) => state.dirty = !all,
                 Err(why) => {
                     return Err(self.fail(
@@ -381,7 +376,7 @@ impl<M: Model> Instance<M> {
         let calculated = vrs
             .iter()
             .any(|&vr| !M::INFO.variables[vr as usize].has_start());
-        if calculated && let Err(status) = self.refresh_for(function, vrs) {
+        if calculated && let Err(status) = self.refresh_for(function, Some(vrs)) {
             return status;
         }
         if calculated && let Some(message) = self.non_finite(vrs) {

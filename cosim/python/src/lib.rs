@@ -392,13 +392,10 @@ impl System {
             runs.into_iter()
                 .zip(&all)
                 .map(|(outcome, s)| {
+                    // a run that stopped has no metrics: its error is its result
                     let measured = match (&outcome, metrics) {
                         (Ok(run), true) => Some(cosim::batch::metrics_of(run, s)),
-                        (Err(failure), true) => failure
-                            .partial
-                            .as_ref()
-                            .map(|run| cosim::batch::metrics_of(run, s)),
-                        (_, false) => None,
+                        _ => None,
                     };
                     (outcome, measured)
                 })
