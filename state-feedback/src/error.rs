@@ -170,8 +170,9 @@ pub enum DesignError {
     /// Q and `B R^-1 B'` so different in size (very cheap or very expensive control) that no
     /// method reaches the stabilizing solution, which exists, accurately in double precision.
     UnbalancedWeights {
-        /// `||Q|| ||B R^-1 B'|| / ||A||^2` (unchanged by a common scaling of Q and R).
-        cheapness: f64,
+        /// `log10(||Q|| ||B R^-1 B'|| / ||A||^2)` (unchanged by a common scaling of Q and R;
+        /// a logarithm, as the ratio itself can be beyond the range of doubles).
+        log10_cheapness: f64,
         /// Whether the design is discrete-time.
         discrete: bool,
     },
@@ -360,17 +361,17 @@ impl fmt::Display for DesignError {
                 "the {what} iteration did not converge (stopped after {iterations} steps)"
             ),
             E::UnbalancedWeights {
-                cheapness,
+                log10_cheapness,
                 discrete: _,
             } => {
-                let cheap = cheapness > 1.0;
+                let cheap = log10_cheapness > 0.0;
                 write!(
                     f,
                     "a stabilizing solution exists ((A, B) is stabilizable and (A, Q) \
                      detectable), but the weights are too unbalanced to compute it accurately \
                      in double precision: ||Q|| ||B R^-1 B'|| / ||A||^2 = {} (very {} \
                      control); {} R beside Q by a few orders of magnitude",
-                    fmt_num(cheapness),
+                    fmt_power_of_ten(log10_cheapness),
                     if cheap { "cheap" } else { "expensive" },
                     if cheap { "raise" } else { "lower" },
                 )
@@ -435,6 +436,16 @@ pub fn format_g(x: f64) -> String {
 
 pub(crate) fn fmt_num(x: f64) -> String {
     format_g(x)
+}
+
+/// `10^e` in the short form, or as `1e<N>` where it is beyond the range of doubles.
+fn fmt_power_of_ten(e: f64) -> String {
+    let x = 10f64.powf(e);
+    if x.is_finite() && x > f64::MIN_POSITIVE {
+        fmt_num(x)
+    } else {
+        format!("1e{:+}", e.round())
+    }
 }
 
 fn trim_zeros(s: &str) -> String {

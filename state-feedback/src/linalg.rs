@@ -376,6 +376,21 @@ pub(crate) fn solve_stein(f: &DMatrix<f64>, c: &DMatrix<f64>) -> Result<DMatrix<
     solve_kronecker(op, c, "the Stein operator of the Newton step")
 }
 
+/// Solves the Stein equation `D - F' D F = C` for `F = I + E` given E, through
+/// `-(I kron E' + E' kron I + E' kron E') vec(D) = vec(C)`: for a sampled system F is near the
+/// identity, and forming `I - F' kron F'` would cancel the digits of E that carry the slow
+/// modes (an arm pole at 1 - 1e-14 is F = 1 in double precision).
+pub(crate) fn solve_stein_near_identity(
+    e: &DMatrix<f64>,
+    c: &DMatrix<f64>,
+) -> Result<DMatrix<f64>, DesignError> {
+    let n = e.nrows();
+    let id = DMatrix::<f64>::identity(n, n);
+    let et = e.transpose();
+    let op = -(id.kronecker(&et) + et.kronecker(&id) + et.kronecker(&et));
+    solve_kronecker(op, c, "the Stein operator of the Newton step")
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

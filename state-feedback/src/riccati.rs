@@ -18,7 +18,7 @@ use nalgebra::{Cholesky, Complex, DMatrix, Dyn};
 use crate::error::DesignError;
 use crate::linalg::{
     EPS, KRONECKER_MAX_N, asymmetry, check_shape, check_system, eigenvalues, solve_lyapunov,
-    solve_stein, symmetric_eigen_range, symmetrized, unreachable_modes,
+    solve_stein, solve_stein_near_identity, symmetric_eigen_range, symmetrized, unreachable_modes,
 };
 use crate::spectrum::closed_loop_spectrum;
 
@@ -39,8 +39,16 @@ const REFUSED_GAIN_CHANGE: f64 = 1e-6;
 const INDEFINITE_X: f64 = 1e-2;
 /// Newton steps taken at most to finish an iteration that stopped short of the optimum.
 const POLISH_STEPS: usize = 30;
-/// [`Problem::cheapness`] beyond this factor (either way) makes a failed solve the fault of
-/// the weights' imbalance.
+/// A gain with a column smaller than its norm by more than this factor is finished in
+/// coordinates that make its columns alike ([`column_scaling`]), so that the small entries
+/// are as accurate as the large ones (very expensive control: the arm's gain tends to 0 as
+/// `sqrt(q1 / r)` while the pendulum's stays finite).
+const SPREAD_GAIN: f64 = 1e4;
+/// The largest scaling of a state coordinate: a gain column smaller than `||K||` by more is
+/// taken as zero.
+const MAX_STATE_SCALING: f64 = 1e100;
+/// Weights more unbalanced than this factor (either way, see [`Problem::log10_cheapness`]) make
+/// a failed solve the fault of the imbalance.
 const BALANCED_WEIGHTS: f64 = 1e6;
 
 /// Solution of an algebraic Riccati equation and the gain it defines.
@@ -81,9 +89,9 @@ struct Problem {
     /// the ratio of the weights, and the normalized problem is the same for every common
     /// scaling of Q and R, so the solvers see it in one range. X is scaled back at the end.
     scale: f64,
-    /// `||Q|| ||B R^-1 B'|| / ||A||^2`, unchanged by a common scaling of the weights: far above
-    /// 1 is very cheap control, far below very expensive control.
-    cheapness: f64,
+    /// `log10(||Q|| ||B R^-1 B'|| / ||A||^2)`, unchanged by a common scaling of the weights:
+    /// far above 0 is very cheap control, far below very expensive control.
+    log10_cheapness: f64,
 }
 
 impl Problem {
@@ -131,12 +139,15 @@ impl Problem {
         }
         let g_normalized = symmetrized(&(b * chol.solve(&b.transpose())));
 
-        // How cheap the control is, independent of a common scaling of the weights.
-        // (An A of zero sets no scale: taken as balanced.)
-        let cheapness = match q_normalized.norm() * g_normalized.norm() / a.norm().powi(2) {
-            c if c.is_finite() => c,
-            _ => 1.0,
-        };
+        // How cheap the control is, independent of a common scaling of the weights, in
+        // logarithms: the ratio overflows for weights near the ends of the double range
+        // (r = 1e-300), and an overflow must not pass for balanced weights. (An A of zero
+        // sets no scale: taken as balanced.)
+        let log10_cheapness =
+            match log10_norm(&q_normalized) + log10_norm(&g_normalized) - 2.0 * log10_norm(a) {
+                c if c.is_nan() || a.norm() == 0.0 => 0.0,
+                c => c,
+            };
         let (scale, r, q, g) = (r_scale, r_normalized, q_normalized, g_normalized);
         let (qmin, qmax) = symmetric_eigen_range(&q)?;
         if qmin < -100.0 * n as f64 * EPS * qmax {
@@ -155,7 +166,7 @@ impl Problem {
             g,
             discrete,
             scale,
-            cheapness,
+            log10_cheapness,
         };
         // Stabilizability of (A, B) and detectability of (A, Q): the modes the input cannot
         // reach, and the modes Q cannot see, must be strictly stable.
@@ -190,29 +201,36 @@ impl Problem {
         }
     }
 
-    /// The error to report when every method failed: for very cheap or very expensive control,
-    /// that imbalance (the checks passed, so a stabilizing solution exists, and
-    /// a "no stabilizing solution" from the failed solvers would mislead); else `e`. A
-    /// Hamiltonian (or symplectic) eigenvalue truly on the stability boundary, within
-    /// sqrt(eps) of the plant's scale rather than of the imbalanced matrix's, stays the
-    /// reason: that problem is marginal whatever the weights.
-    fn unsolved(&self, e: DesignError) -> DesignError {
-        let marginal = match e {
-            DesignError::BoundaryEigenvalue { eigenvalue, .. } => {
-                !self.strictly_stable(eigenvalue)
-                    && !self.strictly_stable(if self.discrete {
-                        1.0 / eigenvalue
-                    } else {
-                        -eigenvalue
-                    })
+    /// Refuses closed-loop eigenvalues of which one is not stable (no margin: they are the
+    /// computed result).
+    fn stabilizing(&self, closed_loop: &[Complex<f64>]) -> Result<(), DesignError> {
+        let stable = |lambda: &Complex<f64>| {
+            if self.discrete {
+                lambda.norm() < 1.0
+            } else {
+                lambda.re < 0.0
             }
-            _ => false,
         };
-        if marginal || (1.0 / BALANCED_WEIGHTS..=BALANCED_WEIGHTS).contains(&self.cheapness) {
+        match closed_loop.iter().find(|e| !stable(e)) {
+            Some(&eigenvalue) => Err(DesignError::UnstableClosedLoop {
+                eigenvalue,
+                discrete: self.discrete,
+            }),
+            None => Ok(()),
+        }
+    }
+
+    /// The error to report when every method failed: for very cheap or very expensive control,
+    /// that imbalance (the checks passed, so a stabilizing solution exists, and a "no
+    /// stabilizing solution" from the failed solvers would mislead: a Hamiltonian or
+    /// symplectic eigenvalue within rounding of the boundary is then a mode the weights move
+    /// by less than rounding); else `e`.
+    fn unsolved(&self, e: DesignError) -> DesignError {
+        if self.log10_cheapness.abs() <= BALANCED_WEIGHTS.log10() {
             e
         } else {
             DesignError::UnbalancedWeights {
-                cheapness: self.cheapness,
+                log10_cheapness: self.log10_cheapness,
                 discrete: self.discrete,
             }
         }
@@ -231,19 +249,7 @@ impl Problem {
             });
         }
         let closed_loop_eigenvalues = closed_loop_spectrum(&self.a, &self.b, &k)?.poles;
-        for &eigenvalue in &closed_loop_eigenvalues {
-            let stable = if self.discrete {
-                eigenvalue.norm() < 1.0
-            } else {
-                eigenvalue.re < 0.0
-            };
-            if !stable {
-                return Err(DesignError::UnstableClosedLoop {
-                    eigenvalue,
-                    discrete: self.discrete,
-                });
-            }
-        }
+        self.stabilizing(&closed_loop_eigenvalues)?;
         // The stabilizing solution is positive semi-definite; a computed X of an
         // ill-conditioned problem is so only up to its error in the small eigenvalues, so
         // only a clearly indefinite X (another solution of the equation) is refused.
@@ -331,7 +337,7 @@ pub fn care(
     let boundary_tol = 100.0 * (2 * n) as f64 * EPS * h.norm();
     let boundary = eigenvalues(&h)?
         .into_iter()
-        .find(|e| e.re.abs() <= boundary_tol)
+        .find(|e| boundary_tol.is_finite() && e.re.abs() <= boundary_tol)
         .map(|eigenvalue| DesignError::BoundaryEigenvalue {
             eigenvalue,
             rounding: boundary_tol,
@@ -405,16 +411,37 @@ fn refine(p: &Problem, mut x: DMatrix<f64>) -> Result<RiccatiSolution, DesignErr
 
 /// The checked solution X (with its residual, relative residual and gain), refused if one
 /// more Newton step would still change its gain ([`check_optimal`]).
+///
+/// A gain whose columns differ in size by more than [`SPREAD_GAIN`] is accurate only
+/// normwise: its small entries may be wrong in every digit. Newton's method in gain form, in
+/// coordinates that make the columns alike, finishes it (from a stabilizing gain it converges
+/// to the optimum), and its last step is the check.
 fn optimal(
     p: &Problem,
     x: DMatrix<f64>,
     (res, rel, k): (DMatrix<f64>, f64, DMatrix<f64>),
 ) -> Result<RiccatiSolution, DesignError> {
+    if p.n <= KRONECKER_MAX_N && column_scaling(&k).is_some() {
+        p.stabilizing(&closed_loop_spectrum(&p.a, &p.b, &k)?.poles)?;
+        let (x, k) = newton_in_gain_form(p, k)?;
+        let rel = residual(p, &x)?.1;
+        return p.finish(x, k, rel);
+    }
     if p.n <= KRONECKER_MAX_N {
         let d = newton_correction(p, &k, &res)?;
         check_optimal(&k, &residual(p, &symmetrized(&(&x + d)))?.2)?;
     }
     p.finish(x, k, rel)
+}
+
+/// `log10 ||M||_F`, without the overflow or underflow of the squares in `||M||_F` itself
+/// (-inf for a zero matrix).
+fn log10_norm(m: &DMatrix<f64>) -> f64 {
+    let largest = m.amax();
+    if largest == 0.0 {
+        return f64::NEG_INFINITY;
+    }
+    largest.log10() + (m / largest).norm().log10()
 }
 
 /// The power of 2 nearest to `x` (1 for 0 or a non-finite x).
@@ -671,6 +698,9 @@ fn unit_circle_eigenvalue(p: &Problem) -> Result<Option<DesignError>, DesignErro
         return Ok(None);
     }
     let tol = 100.0 * (2 * n) as f64 * EPS * s.norm().max(1.0);
+    if !tol.is_finite() {
+        return Ok(None);
+    }
     Ok(eigenvalues(&s)?
         .into_iter()
         .find(|e| (e.norm() - 1.0).abs() <= tol)
@@ -753,15 +783,14 @@ fn newton_in_gain_form(
     let mut k = k0;
     let mut previous = f64::INFINITY;
     for _ in 0..MAX_ITER {
-        let f = &p.a - &p.b * &k;
         let cost = symmetrized(&(&p.q + k.transpose() * &p.r * &k));
-        let x = symmetrized(&if p.discrete {
-            solve_stein(&f, &cost)?
-        } else {
-            solve_lyapunov(&f, &(-cost))?
-        });
+        let d = column_scaling(&k);
+        let x = cost_of_gain(p, &k, &cost, d.as_deref())?;
         let k_new = residual(p, &x)?.2;
-        let change = gain_change(&k, &k_new);
+        let change = match &d {
+            Some(d) => gain_change(&scaled_columns(&k, d), &scaled_columns(&k_new, d)),
+            None => gain_change(&k, &k_new),
+        };
         if change.is_nan() {
             return Err(DesignError::NotOptimal { change });
         }
@@ -776,6 +805,67 @@ fn newton_in_gain_form(
         what: "Riccati (Newton from a stabilizing gain)",
         iterations: MAX_ITER,
     })
+}
+
+/// X of the cost of the gain K, the closed loop being `F = A - B K` and the weight
+/// `C = Q + K'RK`: `F'X + XF = -C` (continuous) or `X - F'XF = C` (discrete, solved from
+/// `F - I = (A - I) - B K`, which keeps the digits of the slow modes), in the coordinates
+/// `x = D z` when a scaling D is given (`D^-1 F D` and `D C D`, then `X = D^-1 X_z D^-1`; D is
+/// made of powers of 2, so the change of coordinates itself is exact).
+fn cost_of_gain(
+    p: &Problem,
+    k: &DMatrix<f64>,
+    cost: &DMatrix<f64>,
+    d: Option<&[f64]>,
+) -> Result<DMatrix<f64>, DesignError> {
+    let mut f = &p.a - &p.b * k;
+    if p.discrete {
+        f = &p.a - DMatrix::<f64>::identity(p.n, p.n) - &p.b * k;
+    }
+    let solve = |f: &DMatrix<f64>, c: &DMatrix<f64>| {
+        if p.discrete {
+            solve_stein_near_identity(f, c)
+        } else {
+            solve_lyapunov(f, &(-c))
+        }
+    };
+    let Some(d) = d else {
+        return Ok(symmetrized(&solve(&f, cost)?));
+    };
+    let f_z = DMatrix::from_fn(p.n, p.n, |i, j| f[(i, j)] * d[j] / d[i]);
+    let cost_z = DMatrix::from_fn(p.n, p.n, |i, j| cost[(i, j)] * d[i] * d[j]);
+    if f_z.iter().chain(cost_z.iter()).any(|v| !v.is_finite()) {
+        return Err(DesignError::Overflow {
+            what: "the Newton step in scaled coordinates",
+        });
+    }
+    let x_z = solve(&f_z, &cost_z)?;
+    Ok(symmetrized(&DMatrix::from_fn(p.n, p.n, |i, j| {
+        x_z[(i, j)] / d[i] / d[j]
+    })))
+}
+
+/// For a gain whose columns differ in size by more than [`SPREAD_GAIN`], the scaling of the
+/// state coordinates that makes them alike: `d_j`, the power of 2 nearest
+/// `||K|| / ||K e_j||` (at least 1, at most [`MAX_STATE_SCALING`]). None for any other gain.
+fn column_scaling(k: &DMatrix<f64>) -> Option<Vec<f64>> {
+    let size = k.norm();
+    if !(size.is_finite() && size > 0.0) {
+        return None;
+    }
+    let ratios: Vec<f64> = k
+        .column_iter()
+        .map(|c| (size / c.norm()).clamp(1.0, MAX_STATE_SCALING))
+        .collect();
+    if ratios.iter().all(|&r| r <= SPREAD_GAIN) {
+        return None;
+    }
+    Some(ratios.into_iter().map(power_of_two_near).collect())
+}
+
+/// `K D`: the gain in the coordinates `x = D z`.
+fn scaled_columns(k: &DMatrix<f64>, d: &[f64]) -> DMatrix<f64> {
+    DMatrix::from_fn(k.nrows(), k.ncols(), |i, j| k[(i, j)] * d[j])
 }
 
 /// The residual of either equation, its relative size and the gain of X.

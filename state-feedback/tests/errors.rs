@@ -373,14 +373,15 @@ fn riccati_refuses_a_numerically_marginal_problem() {
     // truly have no stabilizing solution are refused).
     let s = care(&scalar(0.0), &scalar(1.0), &scalar(1e-40), &scalar(1.0)).unwrap();
     assert!((s.x[(0, 0)] - 1e-20).abs() < 1e-34 && (s.k[(0, 0)] - 1e-20).abs() < 1e-34);
-    // In discrete time the pole would be 1 - 1e-20, which rounds to the unit circle.
+    // In discrete time the pole would be 1 - 1e-20, which rounds to the unit circle: the
+    // solution exists, and the weights (q = 1e-40 beside r = 1) are what is refused.
     let err = assert_message(
         dare(&scalar(1.0), &scalar(1.0), &scalar(1e-40), &scalar(1.0)),
-        &["unit circle"],
+        &["a stabilizing solution exists", "very expensive", "lower R"],
     );
     assert!(matches!(
         err,
-        DesignError::BoundaryEigenvalue { discrete: true, .. }
+        DesignError::UnbalancedWeights { discrete: true, .. }
     ));
 }
 

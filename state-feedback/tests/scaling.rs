@@ -93,8 +93,9 @@ fn dare_gain_is_invariant_under_a_common_scaling() {
 /// Very cheap and very expensive discrete control: the weights' ratio from 1e-20 to 1e16,
 /// where the doubling iteration alone fails (it works with B R^-1 B', which the ratio
 /// spoils), and a sample period of 2 s (an unstable mode growing 3.9e6-fold per sample).
-/// Every gain must be returned, stabilizing, with a small residual; and as R -> 0 the gain
-/// must settle to its cheap-control limit (X stays bounded in discrete time).
+/// Every gain must be returned, stabilizing, with a small residual (but r = 1e16 at 2 s, which
+/// is refused); and as R -> 0 the gain must settle to its cheap-control limit (X stays bounded
+/// in discrete time).
 #[test]
 fn dare_solves_very_cheap_and_very_expensive_control() {
     let (a, b) = pendulum();
@@ -104,6 +105,16 @@ fn dare_solves_very_cheap_and_very_expensive_control() {
         let mut cheapest: Option<DMatrix<f64>> = None;
         for e in [16, 14, 12, 10, 8, -8, -10, -12, -14, -16, -18, -20] {
             let r = DMatrix::from_element(1, 1, 10f64.powi(e));
+            if ts == 2.0 && e == 16 {
+                // The arm's closed-loop pole is within 1e-5 of the unit circle and the poles
+                // of this loop are computed to 0.05 only: stability cannot be confirmed.
+                let refused = dare(&ad, &bd, &q, &r);
+                assert!(
+                    matches!(refused, Err(DesignError::UnbalancedWeights { .. })),
+                    "{refused:?}"
+                );
+                continue;
+            }
             let s = dare(&ad, &bd, &q, &r).unwrap_or_else(|err| panic!("Ts {ts}, r 1e{e}: {err}"));
             assert!(
                 s.residual < 1e-12,
@@ -155,6 +166,71 @@ fn care_refuses_very_cheap_control_for_what_it_is() {
                 assert!(!text.contains("no stabilizing solution"), "{text}");
             }
             other => panic!("r 1e{e}: {other:?}"),
+        }
+    }
+}
+
+/// Very expensive control (r up to 1e28 beside q1 = 100): the arm's gain tends to 0 like
+/// sqrt(q1 / r) while the pendulum's stays finite, so K spans up to 15 orders of magnitude
+/// and a normwise-accurate K can be wrong in every digit of K1. The exact oracle: the arm angle
+/// is an integrator (A's first column is zero), and the return-difference equality at s = 0
+/// (z = 1) gives K1^2 r = q1 in continuous time and K1^2 (r + B'XB) = q1 in discrete time.
+#[test]
+fn very_expensive_control_gives_every_entry_of_the_gain() {
+    let (a, b) = pendulum();
+    let q1 = WEIGHTS[2][0];
+    let q = DMatrix::from_diagonal(&DVector::from_column_slice(&WEIGHTS[2]));
+    let (ad, bd) = c2d_zoh(&a, &b, 1e-3).unwrap();
+    let mut worst: f64 = 0.0;
+    for e in [8, 12, 16, 20, 24, 28] {
+        let r = 10f64.powi(e);
+        let rm = DMatrix::from_element(1, 1, r);
+        let s = care(&a, &b, &q, &rm).unwrap_or_else(|err| panic!("care r 1e{e}: {err}"));
+        let k1 = -(q1 / r).sqrt();
+        let continuous = (s.k[(0, 0)] / k1 - 1.0).abs();
+        let s = dare(&ad, &bd, &q, &rm).unwrap_or_else(|err| panic!("dare r 1e{e}: {err}"));
+        let k1 = -(q1 / (r + (bd.transpose() * &s.x * &bd)[(0, 0)])).sqrt();
+        let discrete = (s.k[(0, 0)] / k1 - 1.0).abs();
+        worst = worst.max(continuous).max(discrete);
+        assert!(
+            continuous < 1e-12 && discrete < 1e-12,
+            "r 1e{e}: K1 off by {continuous:e} (care), {discrete:e} (dare)"
+        );
+    }
+    println!("very expensive control: worst relative error of K1 {worst:.2e}");
+}
+
+/// Beyond what double precision can resolve (the closed-loop pole the arm's gain places,
+/// about -5e-19 at r = 1e40, is below the rounding of the Hamiltonian's eigenvalues), the
+/// design is refused as too expensive, not as having no stabilizing solution (it has one).
+#[test]
+fn control_too_expensive_for_double_precision_is_refused_for_what_it_is() {
+    let (a, b) = pendulum();
+    let q = DMatrix::from_diagonal(&DVector::from_column_slice(&WEIGHTS[2]));
+    let (ad, bd) = c2d_zoh(&a, &b, 1e-3).unwrap();
+    for e in [40, 100, 300] {
+        let r = DMatrix::from_element(1, 1, 10f64.powi(e));
+        for result in [care(&a, &b, &q, &r), dare(&ad, &bd, &q, &r)] {
+            let err = result.expect_err("refused");
+            let text = err.to_string();
+            assert!(
+                matches!(err, DesignError::UnbalancedWeights { .. })
+                    && text.contains("very expensive control")
+                    && text.contains("lower R")
+                    && !text.contains("inf"),
+                "r 1e{e}: {text}"
+            );
+        }
+    }
+    // and very cheap control at the other end of the range of doubles
+    for e in [-100, -300] {
+        let r = DMatrix::from_element(1, 1, 10f64.powi(e));
+        for result in [care(&a, &b, &q, &r), dare(&ad, &bd, &q, &r)] {
+            let text = result.expect_err("refused").to_string();
+            assert!(
+                text.contains("very cheap control") && !text.contains("inf"),
+                "r 1e{e}: {text}"
+            );
         }
     }
 }

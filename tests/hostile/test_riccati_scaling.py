@@ -9,7 +9,9 @@ stabilizing gain, e.g. the continuous LQR gain), which an earlier r = 1e14 gain
 """
 
 import functools
+import itertools
 
+import mpmath
 import numpy as np
 import pytest
 import scipy.linalg as sl
@@ -148,3 +150,84 @@ def test_dlqr_r_1e14_arm_gain_is_the_optimum(child):
     status, k, messages = child(designed, "dlqr", ch.Q3, 1e14)
     assert status <= 1, messages
     assert abs(k[0] / -1e-6 - 1) < 0.01, k
+
+
+def newton_gain_in_high_precision(k, q, r, ts=None, digits=60):
+    """The optimal gain to 30 digits by Newton's method in gain form (Kleinman, Hewer)
+    from the stabilizing gain k, in mpmath: X of the cost of u = -K x from its Lyapunov (Stein)
+    equation solved in Kronecker form, then K from X, until K stops changing. The plant is the
+    oracle's linearization, sampled exactly (exp of the augmented matrix) when ts is given.
+    Independent of the FMU's arithmetic; from a near-optimal k it converges in a few steps."""
+    with mpmath.workdps(digits):
+        a, b = plant()
+        A, B = mpmath.matrix(a.tolist()), mpmath.matrix(b.tolist())
+        if ts is not None:
+            aug = mpmath.zeros(5, 5)
+            for i in range(4):
+                for j in range(4):
+                    aug[i, j] = A[i, j] * mpmath.mpf(ts)
+                aug[i, 4] = B[i, 0] * mpmath.mpf(ts)
+            e = mpmath.expm(aug)
+            A, B = e[0:4, 0:4], e[0:4, 4]
+        Q, R = mpmath.diag(list(q)), mpmath.mpf(r)
+        K = mpmath.matrix([list(k)])
+        for _ in range(50):
+            F = A - B * K
+            C = Q + K.T * R * K
+            op = mpmath.zeros(16, 16)
+            for i, j, p, s in itertools.product(range(4), repeat=4):
+                # X - F'XF = C (discrete) or F'X + XF = -C (continuous), row (i, p), column (j, s)
+                if ts is None:
+                    op[4 * i + p, 4 * j + s] = F[j, i] * (p == s) + F[s, p] * (i == j)
+                else:
+                    op[4 * i + p, 4 * j + s] = (i == j) * (p == s) - F[j, i] * F[s, p]
+            rhs = mpmath.matrix([(C[i, p] if ts is not None else -C[i, p]) for i in range(4) for p in range(4)])
+            x = mpmath.lu_solve(op, rhs)
+            X = mpmath.matrix([[x[4 * i + p] for p in range(4)] for i in range(4)])
+            if ts is None:
+                K_new = (B.T * X) / R
+            else:
+                K_new = (B.T * X * A) / (R + (B.T * X * B)[0])
+            change = max(abs(K_new[i] - K[i]) / abs(K_new[i]) for i in range(4))
+            K = K_new
+            if change < mpmath.mpf(10) ** -30:  # far below double precision
+                return [float(v) for v in K]
+    raise AssertionError("the high-precision Newton iteration did not converge")
+
+
+# Very expensive control: the arm's gain tends to 0 like sqrt(q1 / r) while the pendulum's stays
+# finite, so K spans up to 15 orders of magnitude; a gain accurate only as a whole had K1 off by
+# 25 % (r = 1e24) to 160 % (1e28) and more, with fmi2OK.
+EXPENSIVE = [("lqr", 1e24, None), ("lqr", 1e28, None), ("lqr", 1e32, None), ("dlqr", 1e24, TS),
+             ("dlqr", 1e28, TS), ("dlqr", 1e20, 0.1), ("dlqr", 1e12, 2.0)]
+
+
+@pytest.mark.parametrize("method, r, ts", EXPENSIVE)
+def test_very_expensive_control_gives_every_entry_of_the_gain(child, method, r, ts, measured):
+    """Each entry of the returned gain, the tiny arm gain included, equals the optimum computed
+    to 30 digits; in continuous time K1 is also exactly -sqrt(q1 / r) (the return-difference
+    equality at s = 0, the arm angle being an integrator)."""
+    status, k, messages = child(designed, method, ch.Q3, r, ts or TS)
+    assert status <= 1, messages
+    exact = newton_gain_in_high_precision(k, ch.Q3, r, ts if method == "dlqr" else None)
+    worst = max(abs(v / e - 1) for v, e in zip(k, exact))
+    key = "hostile: worst entry-wise error of a very expensive LQR gain"
+    measured[key] = max(measured.get(key, 0.0), worst)
+    assert worst < 1e-9, (k, exact)
+    if method == "lqr":
+        assert abs(k[0] / -np.sqrt(ch.Q3[0] / r) - 1) < 1e-12, k
+
+
+@pytest.mark.parametrize("method", ["lqr", "dlqr"])
+@pytest.mark.parametrize("r, kind", [(1e40, "expensive"), (1e300, "expensive"), (1e-100, "cheap"),
+                                     (1e-300, "cheap")])
+def test_weights_beyond_double_precision_are_refused_for_what_they_are(child, method, r, kind):
+    """A stabilizing solution exists (every q > 0, the plant stabilizable): the refusal says the
+    weights are too unbalanced, and how to change r, never "no stabilizing solution" (once the
+    message for r = 1e40) nor a rounding error of "inf" (once for r = 1e-300)."""
+    status, k, messages = child(designed, method, ch.Q3, r)
+    text = " ".join(messages)
+    assert status >= 3 and k is None, (k, text)
+    assert f"r = {r:g}" in text and "a stabilizing solution exists" in text, text
+    assert f"very {kind} control" in text and ("lower R" if kind == "expensive" else "raise R") in text, text
+    assert "no stabilizing solution" not in text and "inf" not in text, text
