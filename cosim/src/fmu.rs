@@ -1,7 +1,7 @@
 //! One FMU: extracted once to a temporary directory (removed when dropped)
 //! by rust-fmi's importer, which also loads the binary for each instance.
 
-use std::io::Cursor;
+use std::io::{Cursor, Read};
 use std::path::Path;
 
 use fmi::fmi2::import::Fmi2Import;
@@ -35,6 +35,11 @@ impl std::fmt::Debug for Fmu {
 impl Fmu {
     /// Extract an FMU given as the bytes of its archive.
     pub fn from_bytes(component: &str, file: &str, bytes: Vec<u8>) -> Result<Fmu, Error> {
+        check_archive(&bytes).map_err(|reason| Error::Load {
+            component: component.to_owned(),
+            file: file.to_owned(),
+            reason,
+        })?;
         let import: Fmi2Import = fmi::import::new(Cursor::new(bytes)).map_err(|e| Error::Load {
             component: component.to_owned(),
             file: file.to_owned(),
@@ -86,6 +91,58 @@ impl Fmu {
             inner,
         })
     }
+}
+
+/// The most an FMU may expand to when extracted (the project's expand to about 3 MB).
+pub const MAX_EXTRACTED_BYTES: u64 = 1 << 30;
+
+/// Refuses an FMU archive before it is extracted: not a zip, an entry whose name would land
+/// outside the extraction folder (`../x`, `/x`, `C:x`), or entries that expand to more than
+/// [`MAX_EXTRACTED_BYTES`] in all. Each entry is decompressed here through a limit (and
+/// discarded), as the sizes an archive declares may lie.
+fn check_archive(bytes: &[u8]) -> Result<(), String> {
+    let mut zip =
+        zip::ZipArchive::new(Cursor::new(bytes)).map_err(|e| format!("not a zip archive: {e}"))?;
+    let too_large = |size: u64| {
+        format!(
+            "its entries expand to {}, larger than the {} this master extracts",
+            crate::format_size(size),
+            crate::format_size(MAX_EXTRACTED_BYTES)
+        )
+    };
+    let mut declared: u64 = 0;
+    for i in 0..zip.len() {
+        let entry = zip.by_index_raw(i).map_err(|e| e.to_string())?;
+        let name = entry.name();
+        let absolute = name.starts_with(['/', '\\']) || name.get(1..2) == Some(":");
+        if absolute || entry.enclosed_name().is_none() {
+            return Err(format!(
+                "the entry {:?} lies outside the FMU's folder",
+                entry.name()
+            ));
+        }
+        declared = declared.saturating_add(entry.size());
+    }
+    if declared > MAX_EXTRACTED_BYTES {
+        return Err(too_large(declared));
+    }
+    let mut extracted: u64 = 0;
+    for i in 0..zip.len() {
+        let entry = zip.by_index(i).map_err(|e| e.to_string())?;
+        let (name, size) = (entry.name().to_owned(), entry.size());
+        let read = std::io::copy(&mut entry.take(size + 1), &mut std::io::sink())
+            .map_err(|e| format!("{name}: {e}"))?;
+        if read > size {
+            return Err(format!(
+                "the entry {name:?} expands to more than it declares"
+            ));
+        }
+        extracted += read;
+        if extracted > MAX_EXTRACTED_BYTES {
+            return Err(too_large(extracted));
+        }
+    }
+    Ok(())
 }
 
 /// An instance whose failed calls become [`Error::Fmi`] with its messages.

@@ -46,6 +46,20 @@ pub fn short(x: f64) -> String {
     }
 }
 
+/// A size in messages, to two decimals: `1.25 GiB`, `64 MiB`, `300 bytes`.
+pub fn format_size(bytes: u64) -> String {
+    let units = [(1u64 << 30, "GiB"), (1 << 20, "MiB"), (1 << 10, "KiB")];
+    match units.iter().find(|(size, _)| bytes >= *size) {
+        Some(&(size, unit)) => {
+            format!(
+                "{} {unit}",
+                (bytes as f64 / size as f64 * 100.0).round() / 100.0
+            )
+        }
+        None => format!("{bytes} bytes"),
+    }
+}
+
 /// Everything that stops a load or a run; each names the file, the
 /// component and the variable concerned.
 #[derive(Debug, thiserror::Error)]

@@ -190,13 +190,14 @@ impl Package {
                 end_connector: c.end_connector,
             })
             .collect();
-        let experiment = ssd
-            .default_experiment
-            .map(|e| Experiment {
-                start_time: e.start_time,
-                stop_time: e.stop_time,
-            })
-            .unwrap_or_default();
+        let experiment = match ssd.default_experiment {
+            Some(e) => Experiment {
+                start_time: experiment_time("startTime", e.start_time.as_deref())
+                    .map_err(invalid)?,
+                stop_time: experiment_time("stopTime", e.stop_time.as_deref()).map_err(invalid)?,
+            },
+            None => Experiment::default(),
+        };
         Ok(Package {
             path: path.to_owned(),
             name: ssd.name,
@@ -217,19 +218,77 @@ impl Package {
             file: self.path.display().to_string(),
             reason: e.to_string(),
         })?;
-        let mut entry = zip
-            .by_name(&component.source)
-            .map_err(|_| Error::MissingFmu {
+        read_limited(&mut zip, &self.path, &component.source, MAX_FMU_BYTES)
+            .map_err(|e| match e {
+                Error::Ssp { file, reason } => Error::Load {
+                    component: component.name.clone(),
+                    file,
+                    reason,
+                },
+                other => other,
+            })?
+            .ok_or_else(|| Error::MissingFmu {
                 component: component.name.clone(),
                 fmu: format!("{}!{}", self.path.display(), component.source),
-            })?;
-        let mut bytes = Vec::new();
-        entry.read_to_end(&mut bytes).map_err(|e| Error::Ssp {
-            file: format!("{}!{}", self.path.display(), component.source),
+            })
+    }
+}
+
+/// The largest SystemStructure.ssd or parameter set read (the project's are a few kB).
+const MAX_XML_BYTES: u64 = 64 << 20;
+/// The largest FMU read from a package (the project's are under 1 MB).
+pub const MAX_FMU_BYTES: u64 = 1 << 30;
+
+/// A DefaultExperiment time: absent, or a finite number.
+fn experiment_time(attribute: &str, text: Option<&str>) -> Result<Option<f64>, String> {
+    let Some(text) = text else {
+        return Ok(None);
+    };
+    match text.trim().parse::<f64>() {
+        Ok(t) if t.is_finite() => Ok(Some(t)),
+        Ok(_) => Err(format!(
+            "DefaultExperiment {attribute} = {text:?} is not a finite number"
+        )),
+        Err(_) => Err(format!(
+            "DefaultExperiment {attribute} = {text:?} is not a number"
+        )),
+    }
+}
+
+/// The whole of one entry, refused (before it is read) if it expands to more than `limit`
+/// bytes, and read through a limit too, as the declared size may lie.
+fn read_limited(
+    zip: &mut zip::ZipArchive<std::fs::File>,
+    path: &Path,
+    name: &str,
+    limit: u64,
+) -> Result<Option<Vec<u8>>, Error> {
+    let Ok(entry) = zip.by_name(name) else {
+        return Ok(None);
+    };
+    let too_large = |size: u64| Error::Ssp {
+        file: format!("{}!{name}", path.display()),
+        reason: format!(
+            "the entry expands to {}, larger than the {} this master reads",
+            crate::format_size(size),
+            crate::format_size(limit)
+        ),
+    };
+    if entry.size() > limit {
+        return Err(too_large(entry.size()));
+    }
+    let mut bytes = Vec::new();
+    entry
+        .take(limit + 1)
+        .read_to_end(&mut bytes)
+        .map_err(|e| Error::Ssp {
+            file: format!("{}!{name}", path.display()),
             reason: e.to_string(),
         })?;
-        Ok(bytes)
+    if bytes.len() as u64 > limit {
+        return Err(too_large(bytes.len() as u64));
     }
+    Ok(Some(bytes))
 }
 
 fn read_entry(
@@ -237,16 +296,14 @@ fn read_entry(
     path: &Path,
     name: &str,
 ) -> Result<String, Error> {
-    let mut entry = zip.by_name(name).map_err(|_| Error::Ssp {
+    let bytes = read_limited(zip, path, name, MAX_XML_BYTES)?.ok_or_else(|| Error::Ssp {
         file: path.display().to_string(),
         reason: format!("no {name} in the package"),
     })?;
-    let mut text = String::new();
-    entry.read_to_string(&mut text).map_err(|e| Error::Ssp {
+    String::from_utf8(bytes).map_err(|e| Error::Ssp {
         file: format!("{}!{name}", path.display()),
-        reason: e.to_string(),
-    })?;
-    Ok(text)
+        reason: format!("not UTF-8 text: {e}"),
+    })
 }
 
 /// A ParameterBinding's parameters, from its `source` file or inline values.
@@ -360,12 +417,13 @@ mod raw {
         pub default_experiment: Option<DefaultExperiment>,
     }
 
+    /// The times as text: a value that is not a number is refused naming its attribute.
     #[derive(Deserialize)]
     pub struct DefaultExperiment {
         #[serde(rename = "@startTime")]
-        pub start_time: Option<f64>,
+        pub start_time: Option<String>,
         #[serde(rename = "@stopTime")]
-        pub stop_time: Option<f64>,
+        pub stop_time: Option<String>,
     }
 
     #[derive(Deserialize)]
