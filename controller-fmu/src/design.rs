@@ -314,16 +314,23 @@ fn lqr_message(e: &sf::DesignError, input: &DesignInput, weights: &str) -> Strin
     } else {
         "LQR"
     };
-    let (min, max) = input.q.iter().fold((f64::INFINITY, 0.0f64), |(lo, hi), q| {
-        (lo.min(*q), hi.max(*q))
-    });
-    if matches!(e, sf::DesignError::NotDetectable { .. }) && min > 0.0 {
+    // The largest and the smallest weight, with their names (q1..q4).
+    let named = |i: usize| (format!("q{}", i + 1), input.q[i]);
+    let by_size = |a: &(String, f64), b: &(String, f64)| a.1.total_cmp(&b.1);
+    let max = (0..input.q.len()).map(named).max_by(by_size);
+    let min = (0..input.q.len()).map(named).min_by(by_size);
+    if let (Some((max_name, max)), Some((min_name, min))) = (max, min)
+        && matches!(e, sf::DesignError::NotDetectable { .. })
+        && min > 0.0
+    {
         return format!(
             "{method} design with {weights}: every q is positive, so (A, Q) is detectable, but \
-             the weights span a factor {} (max q / min q): beside the largest, the smallest are \
-             zero in double precision and a mode looks unweighted ({e}); keep the weights \
-             within about 1e12 of each other",
-            g(max / min)
+             the weights span a factor {} ({max_name} = {} beside {min_name} = {}): beside the \
+             largest, the smallest are zero in double precision and a mode looks unweighted \
+             ({e}); keep the weights within about 1e12 of each other",
+            g(max / min),
+            g(max),
+            g(min)
         );
     }
     format!("{method} design with {weights}: {e}")

@@ -734,6 +734,127 @@ impl Controller {
     }
 }
 
+/// The parameters whose value alone makes the exit of initialization fail, as `name = value`:
+/// each numeric parameter set away from its start value for which that start value makes it
+/// pass. (The enumerations and Booleans that choose the design, the estimator and the strategy
+/// are not blamed: they choose what is computed.)
+fn blamed_parameters(given: &Values, experiment: &Experiment) -> Vec<String> {
+    let start = Values::start(VARIABLES);
+    VARIABLES
+        .iter()
+        .enumerate()
+        .filter(|(i, var)| {
+            var.causality == Parameter
+                && matches!(
+                    var.kind,
+                    model_description::Kind::Real { .. } | model_description::Kind::Integer { .. }
+                )
+                && given.get(*i) != start.get(*i)
+        })
+        .filter(|(i, _)| {
+            let mut trial = given.clone();
+            trial.set(*i, start.get(*i));
+            let log = Logger::new(Box::new(fmu_core::NoSink), false);
+            Controller::new(&trial)
+                .initialize(&mut trial, experiment, &log)
+                .is_ok()
+        })
+        .map(|(i, var)| match given.get(i) {
+            fmu_core::Value::Float64(x) => format!("{} = {}", var.name, g(x)),
+            other => format!("{} = {other:?}", var.name),
+        })
+        .collect()
+}
+
+/// A refusal of the exit of initialization, with the parameter(s) at fault named where the
+/// message does not name them already.
+fn with_the_cause(message: String, given: &Values, experiment: &Experiment) -> String {
+    let blamed = blamed_parameters(given, experiment);
+    let named = blamed.iter().any(|b| {
+        let name = b.split(" = ").next().unwrap_or(b);
+        message.contains(&format!("{name} = "))
+    });
+    match blamed.len() {
+        0 => message,
+        _ if named => message,
+        1 => format!(
+            "{message}; the cause is parameter {} (with its start value the initialization \
+             succeeds)",
+            blamed[0]
+        ),
+        _ => format!(
+            "{message}; the cause is one of the parameters {} (with the start value of any one \
+             of them the initialization succeeds)",
+            blamed.join(", ")
+        ),
+    }
+}
+
+impl Controller {
+    /// The checks and designs of the exit of initialization, and the state they give.
+    fn initialize(
+        &mut self,
+        v: &mut Values,
+        experiment: &Experiment,
+        log: &Logger,
+    ) -> Result<(), ModelError> {
+        let start_time = experiment.start_time;
+        let input = design_input(v)?;
+        let u_max = v.real(Var::u_max);
+        if u_max.is_nan() || u_max <= 0.0 {
+            return Err(ModelError(format!(
+                "parameter u_max = {} is invalid: must be positive (INF for no limit)",
+                g(u_max)
+            )));
+        }
+        let swing_up = swing_up_strategy(v)?;
+        let law = swing_up_input(v, input.plant);
+        if swing_up {
+            law.validate(u_max)?;
+        }
+        let d = design::design(&input)?;
+        for warning in &d.warnings {
+            log.warning(warning);
+        }
+        self.apply(&d, v);
+        self.u_max = u_max;
+        self.apply_output_feedback(&input, &d, v)?;
+        if swing_up && self.output_feedback.is_some() {
+            self.output_feedback = None;
+            return Err(ModelError(
+                "parameters estimator and integral_action: only with strategy = balance \
+                 (the swing-up law reads the velocity inputs)"
+                    .into(),
+            ));
+        }
+        self.mpc = mpc::prepare(v, &input, u_max)?;
+        self.last_move = None;
+        self.held_qp = (mpc::NONE, 0, 0.0);
+        self.estimator_state = EstimatorState::new(
+            self.output_feedback
+                .map_or([0.0; 4], |o| o.estimator.initial_estimate),
+        );
+        self.integral = 0.0;
+        self.swing_up = swing_up;
+        self.law = law;
+        self.mode = self.initial_mode();
+        self.switch_time = start_time;
+        self.q = input.q;
+        self.r = input.r;
+        self.u_max = u_max;
+        self.sample_period = input.sample_period;
+        self.start_time = start_time;
+        self.time = 0.0;
+        self.next_sample = 0;
+        self.initialized = true;
+        log.event(&format!(
+            "design {:?}: K = {:?}, closed-loop poles {:?}, controllability rank {} (condition {:.3e})",
+            input.method, d.k, d.closed_loop_poles, d.controllability_rank, d.controllability_condition
+        ));
+        Ok(())
+    }
+}
+
 impl Model for Controller {
     const INFO: &'static ModelInfo = &INFO;
     type Saved = SavedController;
@@ -800,21 +921,22 @@ impl Model for Controller {
             if let (Some(of), true) = (&self.output_feedback, self.initialized) {
                 // the estimate, not the measured inputs, is what overflows
                 let (estimate, _, _) = self.output_feedback_law(of, v);
+                // The initial estimates by name: the one set huge is the likely cause.
                 let initial = [
                     Var::theta1_hat_0,
                     Var::theta2_hat_0,
                     Var::omega1_hat_0,
                     Var::omega2_hat_0,
                 ]
-                .map(|i| v.real(i));
+                .map(|i| format!("{} = {}", VARIABLES[i as usize].name, g(v.real(i))))
+                .join(", ");
                 return Err(format!(
                     "u = -K (x_hat - x_ref) = {} is not a finite number: the estimate x_hat = \
-                     {} of the estimator (which starts from theta1_hat_0..omega2_hat_0 = {}) \
-                     with K = {} overflows; the inputs theta1, theta2, omega1, omega2, \
-                     theta1_ref are {}",
+                     {} of the estimator (which starts from {}) with K = {} overflows; the \
+                     inputs theta1, theta2, omega1, omega2, theta1_ref are {}",
                     g(u),
                     design::g_list(&estimate),
-                    design::g_list(&initial),
+                    initial,
                     design::g_list(&self.k),
                     design::g_list(&INPUTS.map(|i| v.real(i)))
                 ));
@@ -874,60 +996,9 @@ impl Model for Controller {
         experiment: &Experiment,
         log: &Logger,
     ) -> Result<(), ModelError> {
-        let start_time = experiment.start_time;
-        let input = design_input(v)?;
-        let u_max = v.real(Var::u_max);
-        if u_max.is_nan() || u_max <= 0.0 {
-            return Err(ModelError(format!(
-                "parameter u_max = {} is invalid: must be positive (INF for no limit)",
-                g(u_max)
-            )));
-        }
-        let swing_up = swing_up_strategy(v)?;
-        let law = swing_up_input(v, input.plant);
-        if swing_up {
-            law.validate(u_max)?;
-        }
-        let d = design::design(&input)?;
-        for warning in &d.warnings {
-            log.warning(warning);
-        }
-        self.apply(&d, v);
-        self.u_max = u_max;
-        self.apply_output_feedback(&input, &d, v)?;
-        if swing_up && self.output_feedback.is_some() {
-            self.output_feedback = None;
-            return Err(ModelError(
-                "parameters estimator and integral_action: only with strategy = balance \
-                 (the swing-up law reads the velocity inputs)"
-                    .into(),
-            ));
-        }
-        self.mpc = mpc::prepare(v, &input, u_max)?;
-        self.last_move = None;
-        self.held_qp = (mpc::NONE, 0, 0.0);
-        self.estimator_state = EstimatorState::new(
-            self.output_feedback
-                .map_or([0.0; 4], |o| o.estimator.initial_estimate),
-        );
-        self.integral = 0.0;
-        self.swing_up = swing_up;
-        self.law = law;
-        self.mode = self.initial_mode();
-        self.switch_time = start_time;
-        self.q = input.q;
-        self.r = input.r;
-        self.u_max = u_max;
-        self.sample_period = input.sample_period;
-        self.start_time = start_time;
-        self.time = 0.0;
-        self.next_sample = 0;
-        self.initialized = true;
-        log.event(&format!(
-            "design {:?}: K = {:?}, closed-loop poles {:?}, controllability rank {} (condition {:.3e})",
-            input.method, d.k, d.closed_loop_poles, d.controllability_rank, d.controllability_condition
-        ));
-        Ok(())
+        let given = v.clone();
+        self.initialize(v, experiment, log)
+            .map_err(|ModelError(message)| ModelError(with_the_cause(message, &given, experiment)))
     }
 
     /// `t` is the time since the start (the sample grid is counted in it).

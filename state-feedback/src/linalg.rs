@@ -81,8 +81,10 @@ pub(crate) fn asymmetry(m: &DMatrix<f64>) -> f64 {
     (m - m.transpose()).amax()
 }
 
+/// `(M + M') / 2`, halved before the sum so that entries near the largest double do not
+/// overflow (the same values otherwise: halving is exact).
 pub(crate) fn symmetrized(m: &DMatrix<f64>) -> DMatrix<f64> {
-    (m + m.transpose()) * 0.5
+    m * 0.5 + m.transpose() * 0.5
 }
 
 // ---------------------------------------------------------------------------------------------
