@@ -3,7 +3,8 @@
 A parameter set that makes a calculated value non-finite is refused at exit of
 initialization with the parameter named; an output that overflows at run time is an error
 (fmi2Error, or fmi2Discard for a step) with a log line; a NaN seed of
-fmi2GetDirectionalDerivative is an error. Every case runs in a child process.
+fmi2GetDirectionalDerivative is an error; the run-time cases also through FMI 3.0. Every case
+runs in a child process.
 """
 
 import math
@@ -100,3 +101,62 @@ def nan_seed(kind):
 def test_nan_seed_of_a_directional_derivative_is_an_error(child, kind):
     status, result = child(nan_seed, kind)
     assert status == ERROR, f"NaN seed accepted with status {status}: {result}"
+
+
+def fmi3_instance(name):
+    """An FMI 3.0 Co-Simulation instance of the plant or controller, initialized, and its
+    variables by name."""
+    from pathlib import Path
+
+    import fmpy
+    from fmpy.fmi3 import FMU3Slave
+
+    path = Path(__file__).resolve().parents[2] / "dist" / "fmi3" / f"{name}.fmu"
+    md = fmpy.read_model_description(str(path))
+    fmu = FMU3Slave(guid=md.guid, unzipDirectory=fmpy.extract(str(path)),
+                    modelIdentifier=md.coSimulation.modelIdentifier, instanceName="hostile")
+    fmu.instantiate(loggingOn=False)
+    fmu.enterInitializationMode(startTime=0.0)
+    fmu.exitInitializationMode()
+    return fmu, {v.name: v.valueReference for v in md.modelVariables}
+
+
+def nan_seed3(kind):
+    name, unknown = ("RotaryInvertedPendulum", "alpha2") if kind == "plant" else ("StateFeedbackController", "u")
+    fmu, vr = fmi3_instance(name)
+    try:
+        result = fmu.getDirectionalDerivative([vr[unknown]], [vr["theta2"]], [math.nan])
+    except Exception as error:  # fmpy raises for fmi3Error
+        return getattr(error, "status", -1), None
+    return OK, list(result)
+
+
+@pytest.mark.parametrize("kind", ["plant", "controller"])
+def test_nan_seed_of_an_fmi3_directional_derivative_is_an_error(child, kind):
+    status, result = child(nan_seed3, kind)
+    assert status == ERROR, f"NaN seed accepted with status {status}: {result}"
+
+
+def controller_step3_with(theta2):
+    fmu, vr = fmi3_instance("StateFeedbackController")
+    fmu.setFloat64([vr["theta2"]], [theta2])
+    try:
+        fmu.doStep(0.0, 1e-3)
+        status = OK
+    except Exception as error:
+        status = getattr(error, "status", -1)
+    try:
+        values = fmu.getFloat64([vr["u"], vr["effort"], vr["cost"]])
+    except Exception:  # reading an overflowed u is refused
+        values = []
+    return status, list(values)
+
+
+@pytest.mark.parametrize("theta2", [1e308, 1e154])
+def test_fmi3_controller_output_overflow_is_an_error(child, theta2):
+    status, values = child(controller_step3_with, theta2)
+    if status == OK:
+        assert all(math.isfinite(x) for x in values), f"theta2 = {theta2:g}: {values} behind fmi3OK"
+        return
+    assert status in (DISCARD, ERROR), status
+    assert all(math.isfinite(x) for x in values), values
