@@ -79,27 +79,30 @@ def test_controller_output_overflow_is_an_error(child, theta2):
     assert all(math.isfinite(x) for x in values.values()), values
 
 
-def nan_seed(kind):
-    if kind == "plant":
+def nan_seed(kind, standard):
+    if standard == 3:
+        name = "RotaryInvertedPendulum" if kind == "plant" else "StateFeedbackController"
+        fmu, vr = fmi3_instance(name)
+    elif kind == "plant":
         plant = Plant()
         plant.initialize()
         fmu, vr = plant.fmu, plant.vr
-        unknowns, knowns = [vr["alpha2"]], [vr["theta2"]]
     else:
         c = ch.Controller()
         c.initialize()
         fmu, vr = c.fmu, c.vr
-        unknowns, knowns = [vr["u"]], [vr["theta2"]]
+    unknowns, knowns = [vr["alpha2" if kind == "plant" else "u"]], [vr["theta2"]]
     try:
         result = fmu.getDirectionalDerivative(unknowns, knowns, [math.nan])
-    except Exception as error:  # fmpy raises for fmi2Error
+    except Exception as error:  # fmpy raises for fmi2Error and fmi3Error
         return getattr(error, "status", -1), None
     return OK, list(result)
 
 
+@pytest.mark.parametrize("standard", [2, 3])
 @pytest.mark.parametrize("kind", ["plant", "controller"])
-def test_nan_seed_of_a_directional_derivative_is_an_error(child, kind):
-    status, result = child(nan_seed, kind)
+def test_nan_seed_of_a_directional_derivative_is_an_error(child, kind, standard):
+    status, result = child(nan_seed, kind, standard)
     assert status == ERROR, f"NaN seed accepted with status {status}: {result}"
 
 
@@ -119,22 +122,6 @@ def fmi3_instance(name):
     fmu.enterInitializationMode(startTime=0.0)
     fmu.exitInitializationMode()
     return fmu, {v.name: v.valueReference for v in md.modelVariables}
-
-
-def nan_seed3(kind):
-    name, unknown = ("RotaryInvertedPendulum", "alpha2") if kind == "plant" else ("StateFeedbackController", "u")
-    fmu, vr = fmi3_instance(name)
-    try:
-        result = fmu.getDirectionalDerivative([vr[unknown]], [vr["theta2"]], [math.nan])
-    except Exception as error:  # fmpy raises for fmi3Error
-        return getattr(error, "status", -1), None
-    return OK, list(result)
-
-
-@pytest.mark.parametrize("kind", ["plant", "controller"])
-def test_nan_seed_of_an_fmi3_directional_derivative_is_an_error(child, kind):
-    status, result = child(nan_seed3, kind)
-    assert status == ERROR, f"NaN seed accepted with status {status}: {result}"
 
 
 def controller_step3_with(theta2):
