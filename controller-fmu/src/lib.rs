@@ -761,6 +761,7 @@ fn blamed_parameters(given: &Values, experiment: &Experiment) -> Vec<String> {
         })
         .map(|(i, var)| match given.get(i) {
             fmu_core::Value::Float64(x) => format!("{} = {}", var.name, g(x)),
+            fmu_core::Value::Int32(n) => format!("{} = {n}", var.name),
             other => format!("{} = {other:?}", var.name),
         })
         .collect()
