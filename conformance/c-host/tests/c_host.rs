@@ -356,7 +356,7 @@ struct Exports {
 fn exports() -> &'static [Exports] {
     static EXPORTS: OnceLock<Vec<Exports>> = OnceLock::new();
     EXPORTS.get_or_init(|| {
-        ["plant-fmu-cdylib", "controller-fmu-cdylib"]
+        ["plant-fmu-fmi2", "controller-fmu-fmi2"]
             .into_iter()
             .map(|package| Exports {
                 package,

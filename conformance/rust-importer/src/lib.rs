@@ -10,8 +10,8 @@
 //!
 //! # In process: `fmi2_export::Functions`
 //!
-//! The exported `fmi2*` symbols live in the cdylib crates (`plant-fmu/cdylib`,
-//! `controller-fmu/cdylib`), which no Rust binary links. In process, [`Api::of`]
+//! The exported `fmi2*` symbols live in the cdylib crates (`plant-fmu/fmi2`,
+//! `controller-fmu/fmi2`), which no Rust binary links. In process, [`Api::of`]
 //! takes the same functions from `fmi2_export::c_api`, generic over the model
 //! (each exported symbol is that function for one model; one list in
 //! `fmi2_export` declares both), so one test binary can drive both models

@@ -1,6 +1,6 @@
 //! The binary of `dist/fmi3/RotaryInvertedPendulum.fmu`: every FMI 3.0 function, for the model of `plant-fmu`.
 //!
-//! A library of its own, next to the FMI 2.0 binary (`../cdylib`): the two
+//! A library of its own, next to the FMI 2.0 binary (`../fmi2`): the two
 //! standards' symbols never share one binary, and the model crate is linked
 //! into each as a plain Rust library.
 
