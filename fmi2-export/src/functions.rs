@@ -20,7 +20,7 @@ use fmu_core::{Experiment, Interface, MachineState, Model, Status, Value};
 use model_description::ValueType;
 
 use crate::allowed;
-use crate::edge::*;
+use crate::boundary::*;
 use crate::ffi::*;
 
 /// Generates [`crate::c_api`], [`crate::Functions`] and [`crate::export_fmi2!`]

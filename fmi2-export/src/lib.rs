@@ -27,7 +27,7 @@
 //! runs two models in one process takes [`Functions::of`] for each.
 
 pub mod allowed;
-pub mod edge;
+pub mod boundary;
 pub mod ffi;
 mod functions;
 

@@ -1,7 +1,7 @@
 //! The C types of the FMI 3.0 API (fmi3PlatformTypes.h, fmi3FunctionTypes.h).
 //!
 //! `fmi3Boolean` is C's `bool`. Arrays of it that the host passes in are read
-//! as bytes ([`crate::edge::boolean_values`]): a Rust `bool` holding anything
+//! as bytes ([`crate::boundary::boolean_values`]): a Rust `bool` holding anything
 //! but 0 or 1 would be undefined behaviour. Enumerations the host passes in
 //! (fmi3DependencyKind, fmi3IntervalQualifier) are only ever written by the FMU.
 

@@ -27,7 +27,7 @@
 //! the host, a rejected call changing nothing.
 
 pub mod allowed;
-pub mod edge;
+pub mod boundary;
 pub mod ffi;
 mod functions;
 
