@@ -116,3 +116,30 @@ def test_bad_arguments_are_refused(tmp_path):
     with pytest.raises(SystemExit):
         cli.main(["--set", "m2=0.03"])
     assert cli.main(["--design", "lqr", "--r", "-1", "--stop-time", "0.1", "--out", str(tmp_path)]) == 1
+
+
+def test_rip_finds_its_fmus_where_rip_dist_says(tmp_path):
+    """Outside a checkout: RIP_DIST names the folder of the FMUs. A copy of dist/ elsewhere
+    runs the loop from there; an empty folder is refused, naming the missing FMU and RIP_DIST."""
+    import os
+    import shutil
+    import sys
+
+    copy = tmp_path / "release"
+    shutil.copytree(master.DIST, copy, ignore=shutil.ignore_patterns("compatibility"))
+    probe = ("from rip import master, ssp\n"
+             "print(master.PLANT_FMU.parent, ssp.SSP.parent)\n"
+             "r = master.simulate(stop_time=0.2)\n"
+             "print(r.time[-1])\n")
+    env = {**os.environ, "RIP_DIST": str(copy), "PYTHONPATH": str(ROOT / "scripts")}
+    done = subprocess.run([sys.executable, "-c", probe], env=env, cwd=tmp_path, capture_output=True,
+                          text=True, timeout=120)
+    assert done.returncode == 0, done.stderr
+    folders, last_time = done.stdout.split("\n")[:2]
+    assert folders == f"{copy} {copy}" and abs(float(last_time) - 0.2) < 1e-9, done.stdout
+    (tmp_path / "empty").mkdir()
+    env["RIP_DIST"] = str(tmp_path / "empty")
+    done = subprocess.run([sys.executable, "-c", probe], env=env, cwd=tmp_path, capture_output=True,
+                          text=True, timeout=120)
+    assert done.returncode != 0
+    assert "RotaryInvertedPendulum.fmu is missing" in done.stderr and "RIP_DIST" in done.stderr, done.stderr

@@ -22,7 +22,7 @@ import fmpy
 import numpy as np
 from fmpy.util import write_csv
 
-from .master import CONTROLLER_FMU, PLANT_FMU, REFERENCE_FMU, ROOT, STATE, simulate
+from .master import CONTROLLER_FMU, DIST, PLANT_FMU, REFERENCE_FMU, STATE, simulate
 
 TOOL = "rip"
 STOP, STEP, REL_TOL = 5.0, 1e-3, 1e-6
@@ -62,7 +62,7 @@ EXPERIMENTS = {
 def fmu_files():
     """(FMI version, FMU path) of every packed FMU."""
     out = []
-    for fmi_version, folder in (("2.0", ROOT / "dist"), ("3.0", ROOT / "dist" / "fmi3")):
+    for fmi_version, folder in (("2.0", DIST), ("3.0", DIST / "fmi3")):
         for path in (PLANT_FMU, CONTROLLER_FMU, REFERENCE_FMU):
             out.append((fmi_version, folder / path.name))
     return out
@@ -105,7 +105,7 @@ def write_all(out_root):
 
 def main(argv=None):
     p = argparse.ArgumentParser(prog="python -m rip.compatibility", description=__doc__.split("\n\n")[0])
-    p.add_argument("--out", default=str(ROOT / "dist" / "compatibility"), help="root folder (default dist/compatibility)")
+    p.add_argument("--out", default=str(DIST / "compatibility"), help="root folder (default dist/compatibility)")
     args = p.parse_args(argv)
     for folder in write_all(args.out):
         print(f"wrote {folder}")

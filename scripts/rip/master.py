@@ -39,6 +39,7 @@ they are read right after the step, as fmpy does (before the new u arrives).
 
 import atexit
 import difflib
+import os
 import shutil
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -55,9 +56,12 @@ from fmpy.fmi2 import (
 )
 
 ROOT = Path(__file__).resolve().parents[2]
-PLANT_FMU = ROOT / "dist" / "RotaryInvertedPendulum.fmu"
-CONTROLLER_FMU = ROOT / "dist" / "StateFeedbackController.fmu"
-REFERENCE_FMU = ROOT / "dist" / "ArmReference.fmu"
+# Where the FMUs, SSPs and rig files are: the folder RIP_DIST names (an installed copy, a
+# release unpacked anywhere), else the checkout's dist/ that ./scripts/build fills.
+DIST = Path(os.environ["RIP_DIST"]).resolve() if os.environ.get("RIP_DIST") else ROOT / "dist"
+PLANT_FMU = DIST / "RotaryInvertedPendulum.fmu"
+CONTROLLER_FMU = DIST / "StateFeedbackController.fmu"
+REFERENCE_FMU = DIST / "ArmReference.fmu"
 
 STATE = ("theta1", "theta2", "omega1", "omega2")
 # Connections (start FMU, output) -> (end FMU, input); the SSP writer uses them too.
@@ -147,7 +151,8 @@ def load(path):
     """Extract the FMU once per process (again only if the file changed)."""
     path = Path(path).resolve()
     if not path.is_file():
-        raise FileNotFoundError(f"{path} is missing: run ./scripts/build first")
+        raise FileNotFoundError(f"{path} is missing: run ./scripts/build first, or set RIP_DIST to the "
+                                "folder that holds the FMUs")
     stat = path.stat()
     key = (str(path), stat.st_mtime_ns, stat.st_size)
     if key not in _extracted:

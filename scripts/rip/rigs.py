@@ -19,9 +19,9 @@ from pathlib import Path
 
 from lxml import etree
 
-from .master import ROOT
+from .master import DIST, ROOT
 
-RIGS_DIR = ROOT / "dist" / "rigs"
+RIGS_DIR = DIST / "rigs"
 # The physical parameters that both the plant and the controller's design model carry.
 PHYSICAL = ("l1", "J1", "m2", "c2", "J2", "Rm", "Kb", "Kt", "g", "b1", "b2", "J2_long", "J2_cross")
 SSV_NS = "http://ssp-standard.org/SSP1/SystemStructureParameterValues"

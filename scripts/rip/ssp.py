@@ -33,11 +33,11 @@ from pathlib import Path
 from lxml import etree
 
 from . import paper
-from .master import CONNECTIONS, CONTROLLER_FMU, PLANT_FMU, REFERENCE_CONNECTIONS, REFERENCE_FMU, ROOT, load
+from .master import CONNECTIONS, CONTROLLER_FMU, DIST, PLANT_FMU, REFERENCE_CONNECTIONS, REFERENCE_FMU, ROOT, load
 
-SSP = ROOT / "dist" / "RotaryInvertedPendulumLoop.ssp"
+SSP = DIST / "RotaryInvertedPendulumLoop.ssp"
 # The tracking loop: ArmReference's theta1_ref drives the controller's set-point.
-TRACKING_SSP = ROOT / "dist" / "RotaryInvertedPendulumTracking.ssp"
+TRACKING_SSP = DIST / "RotaryInvertedPendulumTracking.ssp"
 # Its reference: a square wave of +-30 deg, period 8 s, from t = 1 s (the FMU's defaults, written out).
 TRACKING_REFERENCE = {"profile": "square", "amplitude": 0.5235987755982988, "period": 8.0, "offset": 0.0,
                       "start_time": 1.0}
