@@ -7,6 +7,8 @@ State x = [theta1, theta2, omega1, omega2], input u (V), parameters as a dict
 keyed by the FMU variable names (the paper's Table 2, docs/model.md section 2: g = 9.8, no friction).
 """
 
+import math
+
 import numpy as np
 from scipy.integrate import solve_ivp
 
@@ -41,12 +43,17 @@ def params(**changes):
     return {**TABLE2, **changes}
 
 
-def mass_matrix(theta2, p):
-    """M(q) of docs/model.md section 3."""
-    s, c = np.sin(theta2), np.cos(theta2)
+def _mass_entries(s, c, p):
+    """m11, m12, m22 of M(q) from sin and cos of theta2."""
     m11 = p["J1"] + p["m2"] * p["l1"] ** 2 + p["m2"] * p["c2"] ** 2 * s**2
     m12 = p["m2"] * p["l1"] * p["c2"] * c
     m22 = p["J2"] + p["m2"] * p["c2"] ** 2
+    return m11, m12, m22
+
+
+def mass_matrix(theta2, p):
+    """M(q) of docs/model.md section 3."""
+    m11, m12, m22 = _mass_entries(np.sin(theta2), np.cos(theta2), p)
     return np.array([[m11, m12], [m12, m22]])
 
 
@@ -63,9 +70,11 @@ def torque(omega1, u, p):
 def rhs(t, x, u, p):
     """dx/dt of the nonlinear model, written term by term as in docs/model.md section 3."""
     _, theta2, omega1, omega2 = x
-    s, c = np.sin(theta2), np.cos(theta2)
+    # math for one state (what the integrators call, several times faster), numpy for rows
+    trig = np if isinstance(theta2, np.ndarray) else math
+    s, c = trig.sin(theta2), trig.cos(theta2)
     m2, l1, c2 = p["m2"], p["l1"], p["c2"]
-    (m11, m12), (_, m22) = mass_matrix(theta2, p)
+    m11, m12, m22 = _mass_entries(s, c, p)
     r1 = (
         torque(omega1, u, p)
         - p["b1"] * omega1

@@ -1,8 +1,8 @@
 """The FMU loop against an independent scipy reference of the same sampled-data loop.
 
-The reference is written here from docs/model.md alone (section 3's nonlinear rhs,
-section 4's A and B, the gains from python-control), never from the project's
-code: u_k = -K x(t_k) is held over [t_k, t_k + 1 ms] and the plant integrated
+The reference is the suite's plant oracle (tests/reference.py, written from docs/model.md alone:
+section 3's nonlinear rhs, section 4's A and B) with the gains from python-control, never the
+project's code: u_k = -K x(t_k) is held over [t_k, t_k + 1 ms] and the plant integrated
 interval by interval with DOP853 (rtol 1e-12, atol 1e-14), keeping the dense
 solution of every interval. The metrics of rip.metrics (on the FMU run) are
 checked against the same metrics found by root finding on that dense solution.
@@ -16,15 +16,15 @@ import pytest
 from scipy.integrate import solve_ivp
 from scipy.optimize import brentq
 
+import reference
 import rip
 from rip import metrics
 
 TS = 1e-3
 X0 = (0.0, 0.1, 0.0, 0.0)
 BAND = 0.002
-# docs/model.md section 2, Table 2 (only the entries that enter the model).
-P = {"l1": 0.16, "J1": 0.00215058, "m2": 0.022, "c2": 0.08, "J2": 0.00018773, "Rm": 2.5604, "Kb": 0.01826,
-     "Kt": 0.01826, "g": 9.8}
+# docs/model.md section 2, Table 2, no friction.
+P = reference.params()
 POLES = [-2 + 1j, -2 - 1j, -5 + 3j, -5 - 3j]
 Q = {"Q1": (1, 1, 1, 1), "Q2": (15, 1, 1, 1), "Q3": (100, 20, 10, 1)}
 # (test id, rip.simulate keyword arguments, how python-control designs K)
@@ -37,38 +37,9 @@ CASES = [
 ]
 
 
-def rhs(t, x, u):
-    """docs/model.md section 3, no friction."""
-    _, th2, w1, w2 = x
-    s, c = math.sin(th2), math.cos(th2)
-    m2, l1, c2 = P["m2"], P["l1"], P["c2"]
-    m11 = P["J1"] + m2 * l1 * l1 + m2 * c2 * c2 * s * s
-    m12 = m2 * l1 * c2 * c
-    m22 = P["J2"] + m2 * c2 * c2
-    tau1 = P["Kt"] * (u - P["Kb"] * w1) / P["Rm"]
-    r1 = tau1 - 2 * m2 * c2 * c2 * s * c * w1 * w2 + m2 * l1 * c2 * s * w2 * w2
-    r2 = m2 * c2 * c2 * s * c * w1 * w1 + m2 * P["g"] * c2 * s
-    d = m11 * m22 - m12 * m12
-    return [w1, w2, (m22 * r1 - m12 * r2) / d, (-m12 * r1 + m11 * r2) / d]
-
-
-def linearization():
-    """docs/model.md section 4."""
-    p1 = P["J1"] + P["m2"] * P["l1"] ** 2
-    p3 = P["m2"] * P["l1"] * P["c2"]
-    p4 = P["J2"] + P["m2"] * P["c2"] ** 2
-    p6 = P["m2"] * P["g"] * P["c2"]
-    p7 = P["Kb"] * P["Kt"] / P["Rm"]
-    p8 = P["Kt"] / P["Rm"]
-    delta = p1 * p4 - p3**2
-    a = np.array([[0, 0, 1, 0], [0, 0, 0, 1], [0, -p3 * p6 / delta, -p4 * p7 / delta, 0],
-                  [0, p1 * p6 / delta, p3 * p7 / delta, 0]])
-    b = np.array([[0], [0], [p4 * p8 / delta], [-p3 * p8 / delta]])
-    return a, b
-
-
 def reference_gain(how, q):
-    a, b = linearization()
+    a, b = reference.linearization(P)
+    b = b.reshape(4, 1)
     if how == "place":
         return np.asarray(control.place(a, b, POLES)).ravel()
     if how == "lqr":
@@ -94,8 +65,8 @@ class Reference:
             self.u[i] = -k @ x
             if i == n:
                 break
-            sol = solve_ivp(rhs, (self.t[i], self.t[i + 1]), x, method="DOP853", rtol=1e-12, atol=1e-14,
-                            args=(self.u[i],), dense_output=True)
+            sol = solve_ivp(reference.rhs, (self.t[i], self.t[i + 1]), x, method="DOP853", rtol=1e-12,
+                            atol=1e-14, args=(self.u[i], P), dense_output=True)
             assert sol.success, sol.message
             self.pieces.append(sol.sol)
             x = sol.y[:, -1]
