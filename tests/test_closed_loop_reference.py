@@ -8,8 +8,6 @@ solution of every interval. The metrics of rip.metrics (on the FMU run) are
 checked against the same metrics found by root finding on that dense solution.
 """
 
-import math
-
 import control
 import numpy as np
 import pytest

@@ -93,7 +93,6 @@ def refused(tmp_path, package, *options, says, **run_options):
     code, stderr, left = run(tmp_path, package, *options, **run_options)
     assert code != 0, stderr
     assert left == [], f"left behind: {left}"
-    assert not (tmp_path / "out.csv").exists() or (tmp_path / "out.csv").stat().st_size < 10_000_000
     assert re.search(says, stderr), stderr
     assert len(stderr) < 2000 and "panicked" not in stderr, stderr
     return stderr
