@@ -818,10 +818,11 @@ fn cost_of_gain(
     cost: &DMatrix<f64>,
     d: Option<&[f64]>,
 ) -> Result<DMatrix<f64>, DesignError> {
-    let mut f = &p.a - &p.b * k;
-    if p.discrete {
-        f = &p.a - DMatrix::<f64>::identity(p.n, p.n) - &p.b * k;
-    }
+    let f = if p.discrete {
+        &p.a - DMatrix::<f64>::identity(p.n, p.n) - &p.b * k
+    } else {
+        &p.a - &p.b * k
+    };
     let solve = |f: &DMatrix<f64>, c: &DMatrix<f64>| {
         if p.discrete {
             solve_stein_near_identity(f, c)
