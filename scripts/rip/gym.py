@@ -36,7 +36,10 @@ EPISODE_TIME = {"balance": 5.0, "swing_up": 10.0}
 
 def wrap(angle):
     """An angle in [-pi, pi)."""
-    return (np.asarray(angle) + np.pi) % (2 * np.pi) - np.pi
+    wrapped = np.asarray(angle) + np.pi
+    np.remainder(wrapped, 2 * np.pi, out=wrapped)
+    wrapped -= np.pi
+    return wrapped
 
 
 @dataclass(frozen=True)
@@ -138,6 +141,9 @@ class _Plants:
         self.rows = np.tile(self.base_row, (n, 1))  # each plant's parameters in its episode
         self.previous = np.zeros((n, 2))  # measured angles at the last step (velocity estimates)
         self.elapsed = np.zeros(n, dtype=np.int64)
+        self.weights = np.array(task.q, dtype=float)
+        # |theta1| and |theta2| beyond these end an episode (swing-up: the arm's limit only)
+        self.limits = np.array([task.arm_limit, task.fall_angle if task.task == "balance" else math.inf])
 
     def seed(self, i, seed):
         self.rngs[i] = np.random.default_rng(seed)
@@ -155,12 +161,13 @@ class _Plants:
         rows = np.tile(self.base_row, (len(indices), 1))
         up = 0.0 if self.task.task == "balance" else math.pi
         spread = self.task.initial_angle
+        theta2_column = self.initial_columns[1]
         for k, i in enumerate(indices):
             rng = self.rngs[i]
             if self.random_columns:
                 rows[k, self.random_columns] = rng.uniform(self.lows, self.highs)
-            if x0 is None:
-                rows[k, self.initial_columns] = 0.0, up + rng.uniform(-spread, spread), 0.0, 0.0
+            if x0 is None:  # the other initial values are the base row's zeros
+                rows[k, theta2_column] = up + rng.uniform(-spread, spread)
             else:
                 rows[k, self.initial_columns] = [float(v) for v in x0]
             rows[k, self.seed_column] = rng.integers(0, 2**31 - 1)
@@ -172,34 +179,43 @@ class _Plants:
         return self.observe(raw, self.previous[indices], first=True)
 
     def observe(self, raw, previous, first=False):
-        measured = raw[:, :2]
+        obs = np.empty((len(raw), 4))
+        obs[:, 0] = raw[:, 0]
+        obs[:, 1] = wrap(raw[:, 1])
         if self.task.velocities == "true":
-            velocities = raw[:, 4:6]
+            obs[:, 2:] = raw[:, 4:6]
         elif first:
-            velocities = np.zeros_like(measured)
+            obs[:, 2:] = 0.0
         else:
-            velocities = (measured - previous) / self.task.control_period
-        return np.column_stack([measured[:, 0], wrap(measured[:, 1]), velocities])
+            velocities = obs[:, 2:]
+            np.subtract(raw[:, :2], previous, out=velocities)
+            velocities /= self.task.control_period
+        return obs
 
-    # The step of n plants (numpy) and of one (floats, at a fraction of numpy's overhead on one
-    # value): the same operations in the same order, so that both give the same bits.
+    # The step of n plants (numpy on blocks of columns: each call costs about a microsecond
+    # whatever its size) and of one (floats, at a fraction of numpy's overhead on one value): the
+    # same operations in the same order, so that both give the same bits.
     def step(self, actions):
-        task, q = self.task, self.task.q
-        u = np.clip(np.asarray(actions, dtype=float).reshape(self.n), -self.u_max, self.u_max)
+        task = self.task
+        u = np.minimum(np.maximum(np.asarray(actions, dtype=float).reshape(self.n), -self.u_max), self.u_max)
         raw, log = self.native.step(u.tobytes())
         raw = np.frombuffer(raw).reshape(self.n, -1)
         obs = self.observe(raw, self.previous)
         self.previous = raw[:, :2].copy()
         self.elapsed += 1
-        theta1, theta2, omega1, omega2 = raw[:, 2], wrap(raw[:, 3]), raw[:, 4], raw[:, 5]
-        cost = q[0] * theta1 * theta1 + q[1] * theta2 * theta2 + q[2] * omega1 * omega1 + q[3] * omega2 * omega2 \
-            + task.r * u * u
+        state = raw[:, 2:6].copy()
+        state[:, 1] = wrap(state[:, 1])
+        weighted = state * state
+        weighted *= self.weights
+        cost = weighted[:, 0] + weighted[:, 1]
+        cost += weighted[:, 2]
+        cost += weighted[:, 3]
+        cost += task.r * (u * u)
         reward = task.control_period * (task.alive_bonus - cost)
-        terminated = np.abs(theta1) > task.arm_limit
-        if task.task == "balance":
-            terminated |= np.abs(theta2) > task.fall_angle
-        truncated = (self.elapsed >= self.max_steps) & ~terminated
-        state = np.column_stack([theta1, theta2, omega1, omega2])
+        beyond = np.abs(state[:, :2]) > self.limits
+        terminated = beyond[:, 0] | beyond[:, 1]
+        truncated = self.elapsed >= self.max_steps
+        truncated &= ~terminated
         return obs, reward, terminated, truncated, state, raw[:, 6].copy(), log
 
     def step_one(self, action):
@@ -216,10 +232,10 @@ class _Plants:
         self.elapsed[0] += 1
         theta2 = (theta2 + math.pi) % (2 * math.pi) - math.pi
         obs = np.array([meas1, (meas2 + math.pi) % (2 * math.pi) - math.pi, v1, v2])
-        cost = q[0] * theta1 * theta1 + q[1] * theta2 * theta2 + q[2] * omega1 * omega1 + q[3] * omega2 * omega2 \
-            + task.r * u * u
+        cost = q[0] * (theta1 * theta1) + q[1] * (theta2 * theta2) + q[2] * (omega1 * omega1) \
+            + q[3] * (omega2 * omega2) + task.r * (u * u)
         reward = task.control_period * (task.alive_bonus - cost)
-        terminated = abs(theta1) > task.arm_limit or (task.task == "balance" and abs(theta2) > task.fall_angle)
+        terminated = abs(theta1) > self.limits[0] or abs(theta2) > self.limits[1]
         truncated = bool(self.elapsed[0] >= self.max_steps) and not terminated
         return obs, reward, terminated, truncated, np.array([theta1, theta2, omega1, omega2]), applied, log
 
