@@ -42,11 +42,55 @@ impl std::fmt::Display for VarType {
     }
 }
 
+/// A variable's causality (FMI 2.0, 2.2.7), parsed once when the FMU is loaded.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Causality {
+    Parameter,
+    CalculatedParameter,
+    Input,
+    Output,
+    Local,
+    Independent,
+}
+
+impl Causality {
+    pub const ALL: [Causality; 6] = [
+        Causality::Parameter,
+        Causality::CalculatedParameter,
+        Causality::Input,
+        Causality::Output,
+        Causality::Local,
+        Causality::Independent,
+    ];
+
+    /// Its name in a modelDescription.xml.
+    pub fn name(self) -> &'static str {
+        match self {
+            Causality::Parameter => "parameter",
+            Causality::CalculatedParameter => "calculatedParameter",
+            Causality::Input => "input",
+            Causality::Output => "output",
+            Causality::Local => "local",
+            Causality::Independent => "independent",
+        }
+    }
+
+    pub fn parse(name: &str) -> Option<Causality> {
+        Causality::ALL.into_iter().find(|c| c.name() == name)
+    }
+}
+
+impl std::fmt::Display for Causality {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
 #[derive(Clone, Debug)]
 pub struct Variable {
     pub name: String,
     pub value_reference: u32,
-    pub causality: String,
+    pub causality: Causality,
     pub var_type: VarType,
     /// The TypeDefinitions entry of an Enumeration (its items).
     pub declared_type: Option<String>,
@@ -96,10 +140,20 @@ impl ModelDescription {
                     (.., Some(e)) => (VarType::Enumeration, Some(e.declared_type)),
                     _ => return Err(invalid(format!("variable {} has no type element", v.name))),
                 };
+            let causality = match v.causality.as_deref() {
+                None => Causality::Local,
+                Some(name) => Causality::parse(name).ok_or_else(|| {
+                    invalid(format!(
+                        "variable {}: causality {name:?} is not one of {}",
+                        v.name,
+                        Causality::ALL.map(Causality::name).join(", ")
+                    ))
+                })?,
+            };
             variables.push(Variable {
                 name: v.name,
                 value_reference: v.value_reference,
-                causality: v.causality.unwrap_or_else(|| "local".into()),
+                causality,
                 var_type,
                 declared_type,
             });
@@ -123,7 +177,7 @@ impl ModelDescription {
             })
             .collect();
         let inputs: Vec<usize> = (0..variables.len())
-            .filter(|&i| variables[i].causality == "input")
+            .filter(|&i| variables[i].causality == Causality::Input)
             .collect();
         let mut feedthrough = HashMap::new();
         for unknown in raw
@@ -187,7 +241,7 @@ impl ModelDescription {
         match self.feedthrough.get(&index) {
             Some(deps) => deps.clone(),
             None => (0..self.variables.len())
-                .filter(|&i| self.variables[i].causality == "input")
+                .filter(|&i| self.variables[i].causality == Causality::Input)
                 .collect(),
         }
     }
@@ -196,7 +250,7 @@ impl ModelDescription {
     pub fn names(&self, causality: &str) -> Vec<&str> {
         self.variables
             .iter()
-            .filter(|v| v.causality == causality)
+            .filter(|v| v.causality.name() == causality)
             .map(|v| v.name.as_str())
             .collect()
     }
@@ -408,5 +462,23 @@ mod tests {
             .unwrap_err()
             .to_string();
         assert!(e.contains("only FMI 2.0"), "{e}");
+    }
+
+    #[test]
+    fn causalities_are_parsed_once_and_an_unknown_one_is_refused_by_name() {
+        let md = ModelDescription::parse(XML, "m.fmu").unwrap();
+        assert_eq!(md.variable("u").unwrap().causality, Causality::Input);
+        assert_eq!(md.variable("mode").unwrap().causality, Causality::Parameter);
+        let odd = XML.replace(
+            r#"name="y" valueReference="3" causality="output""#,
+            r#"name="y" valueReference="3" causality="outptu""#,
+        );
+        let e = ModelDescription::parse(&odd, "m.fmu")
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.contains("m.fmu") && e.contains("variable y") && e.contains("\"outptu\""),
+            "{e}"
+        );
     }
 }

@@ -15,7 +15,7 @@ use std::time::{Duration, Instant};
 
 use crate::Error;
 use crate::fmu::{Fmu, Instance};
-use crate::model_description::VarType;
+use crate::model_description::{Causality, VarType};
 
 /// What the instances exchange with the caller.
 #[derive(Clone, Debug)]
@@ -94,7 +94,7 @@ fn settings(reason: impl Into<String>) -> Error {
 
 fn resolve(fmu: &Fmu, spec: &PlantsSpec) -> Result<Resolved, Error> {
     let md = &fmu.model_description;
-    let real = |name: &str, causality: &str, role: &str| -> Result<u32, Error> {
+    let real = |name: &str, causality: Causality, role: &str| -> Result<u32, Error> {
         match md.variable(name) {
             Some(v) if v.var_type == VarType::Real && v.causality == causality => {
                 Ok(v.value_reference)
@@ -112,18 +112,18 @@ fn resolve(fmu: &Fmu, spec: &PlantsSpec) -> Result<Resolved, Error> {
     let inputs = spec
         .inputs
         .iter()
-        .map(|n| real(n, "input", "input"))
+        .map(|n| real(n, Causality::Input, "input"))
         .collect::<Result<_, _>>()?;
     let observe = spec
         .observe
         .iter()
-        .map(|n| real(n, "output", "observed output"))
+        .map(|n| real(n, Causality::Output, "observed output"))
         .collect::<Result<_, _>>()?;
     let parameters = spec
         .parameters
         .iter()
         .map(|name| match md.variable(name) {
-            Some(v) if v.causality == "parameter" => match v.var_type {
+            Some(v) if v.causality == Causality::Parameter => match v.var_type {
                 VarType::Real => Ok((name.clone(), Slot::Real(v.value_reference))),
                 VarType::Integer => Ok((name.clone(), Slot::Integer(v.value_reference))),
                 VarType::Boolean => Ok((name.clone(), Slot::Boolean(v.value_reference))),

@@ -8,7 +8,7 @@
 //! uniform: each step is the interval to the next sample. The fmpy implementation of the same
 //! calls (scripts/rip/identify.py) gives the same numbers bit for bit.
 
-use crate::model_description::VarType;
+use crate::model_description::{Causality, VarType};
 use crate::system::{System, Typed};
 use crate::{Error, LogMessage, Ordering, Parameter, Recording, RunSettings};
 
@@ -40,7 +40,7 @@ impl System {
             .ok_or_else(|| Error::Settings(format!("there is no component {component}")))?;
         check_times(times)?;
         let md = &self.components[c].fmu.model_description;
-        let real = |name: &str, causality: Option<&str>| -> Result<u32, Error> {
+        let real = |name: &str, causality: Option<Causality>| -> Result<u32, Error> {
             let (_, v) = self.locate(&format!("{component}.{name}"), "replay variable")?;
             let var = &md.variables[v];
             let error = |reason: String| Error::Parameter {
@@ -60,7 +60,7 @@ impl System {
         };
         let mut input_vrs = Vec::with_capacity(inputs.len());
         for (name, values) in inputs {
-            input_vrs.push(real(name, Some("input"))?);
+            input_vrs.push(real(name, Some(Causality::Input))?);
             if values.len() != times.len() {
                 return Err(Error::Settings(format!(
                     "input {name}: {} values for {} times",

@@ -1,0 +1,263 @@
+//! A run: the FMUs instantiated and initialized, then stepped in one of the
+//! three orderings (the module docs of [`super`]).
+
+use crate::fmu::Instance;
+use crate::{Error, Value};
+
+use super::System;
+use super::connections::Typed;
+use super::plan::{Action, Plan};
+use super::results::{Failure, Run};
+use super::settings::{Ordering, RunSettings};
+use super::state::{Inputs, Kind, State, kind_of};
+
+impl System {
+    /// Run once. The FMUs are instantiated afresh (the extracted files are
+    /// reused), so a System runs any number of times, from any thread.
+    pub fn run(&self, settings: &RunSettings) -> Result<Run, Failure> {
+        self.run_capturing(settings, false)
+    }
+
+    /// A run that also keeps, when `capture`, the connector values each step
+    /// starts with (for [`System::fmus_alone`]).
+    pub(super) fn run_capturing(
+        &self,
+        settings: &RunSettings,
+        capture: bool,
+    ) -> Result<Run, Failure> {
+        let n_steps = settings.steps()?;
+        let mut parameters = self.resolve_parameters(&self.parameters)?;
+        parameters.extend(self.resolve_parameters(&settings.parameters)?);
+        let plan = self.plan(settings)?;
+        let _ = crate::log::take(); // messages of earlier calls on this thread are not this run's
+        let mut instances: Vec<Instance> = Vec::with_capacity(self.components.len());
+        let result = self.run_with(
+            settings,
+            n_steps,
+            &parameters,
+            &plan,
+            &mut instances,
+            capture,
+        );
+        for instance in &mut instances {
+            // As the Python master: an instance in the error state may refuse; free it anyway.
+            let _ = instance.terminate();
+        }
+        drop(instances);
+        let log = crate::log::take();
+        match result {
+            Ok(mut run) => {
+                run.log = log;
+                Ok(run)
+            }
+            Err(mut failure) => {
+                if let Some(run) = &mut failure.partial {
+                    run.log = log;
+                }
+                Err(failure)
+            }
+        }
+    }
+
+    /// Component `c` instantiated, its parameters set and initialized.
+    pub(crate) fn start(
+        &self,
+        c: usize,
+        settings: &RunSettings,
+        parameters: &[(usize, u32, Typed)],
+    ) -> Result<Instance, Error> {
+        let component = &self.components[c];
+        let md = &component.fmu.model_description;
+        let mut instance = component.fmu.instantiate(&component.name)?;
+        // Warnings and discards are logged only in enabled categories (errors always are).
+        let wanted: Vec<&str> = md
+            .log_categories
+            .iter()
+            .map(String::as_str)
+            .filter(|c| *c == "logStatusWarning" || *c == "logStatusDiscard")
+            .collect();
+        if !wanted.is_empty() {
+            instance.set_debug_logging(&wanted)?;
+        }
+        instance.setup_experiment(settings.start_time)?;
+        for (_, vr, value) in parameters.iter().filter(|(pc, ..)| *pc == c) {
+            match *value {
+                Typed::Real(x) => instance.set_real(&[*vr], &[x])?,
+                Typed::Int(i) => instance.set_integer(&[*vr], &[i])?,
+                Typed::Bool(b) => instance.set_boolean(&[*vr], &[i32::from(b)])?,
+            }
+        }
+        instance.enter_initialization_mode()?;
+        instance.exit_initialization_mode()?;
+        Ok(instance)
+    }
+
+    pub(super) fn run_with(
+        &self,
+        settings: &RunSettings,
+        n_steps: usize,
+        parameters: &[(usize, u32, Typed)],
+        plan: &Plan,
+        instances: &mut Vec<Instance>,
+        capture: bool,
+    ) -> Result<Run, Failure> {
+        for c in 0..self.components.len() {
+            instances.push(self.start(c, settings, parameters)?);
+        }
+        let mut after_init = Vec::new();
+        for &(c, v) in &plan.after_init {
+            let var = &self.components[c].fmu.model_description.variables[v];
+            let vr = [var.value_reference];
+            let value = match kind_of(var.var_type) {
+                Some(Kind::Real) => {
+                    let mut x = [0.0];
+                    instances[c].get_real(&vr, &mut x)?;
+                    Value::Real(x[0])
+                }
+                Some(Kind::Int) => {
+                    let mut x = [0];
+                    instances[c].get_integer(&vr, &mut x)?;
+                    Value::Integer(x[0].into())
+                }
+                Some(Kind::Bool) => {
+                    let mut x = [0];
+                    instances[c].get_boolean(&vr, &mut x)?;
+                    Value::Boolean(x[0] != 0)
+                }
+                None => continue,
+            };
+            after_init.push((format!("{}.{}", self.components[c].name, var.name), value));
+        }
+        let mut state = State::new(plan, &self.links, n_steps);
+        if capture {
+            state.inputs = Some(Inputs::default());
+        }
+        let outcome = match settings.ordering {
+            Ordering::GaussSeidel => {
+                self.gauss_seidel(plan, &mut state, instances, settings, n_steps)
+            }
+            Ordering::Jacobi | Ordering::JacobiIvp => {
+                self.jacobi(plan, &mut state, instances, settings, n_steps)
+            }
+        };
+        let run = Run {
+            recording: state.recording,
+            after_init,
+            log: Vec::new(),
+            inputs: state.inputs,
+        };
+        match outcome {
+            Ok(()) => Ok(run),
+            Err(error) => Err(Failure {
+                error,
+                partial: Some(Box::new(run)),
+            }),
+        }
+    }
+
+    pub(super) fn gauss_seidel(
+        &self,
+        plan: &Plan,
+        state: &mut State,
+        instances: &mut [Instance],
+        settings: &RunSettings,
+        n_steps: usize,
+    ) -> Result<(), Error> {
+        let (t0, h) = (settings.start_time, settings.step);
+        for k in 0..=n_steps {
+            let t = t0 + k as f64 * h;
+            self.propagate(plan, &plan.point, state, instances, t, h)?;
+            state.record(plan, t);
+            state.capture(); // the last point's too: its values are recorded
+            if k == n_steps {
+                break;
+            }
+            for instance in instances.iter_mut() {
+                instance.do_step(t, h)?;
+            }
+        }
+        Ok(())
+    }
+
+    pub(super) fn jacobi(
+        &self,
+        plan: &Plan,
+        state: &mut State,
+        instances: &mut [Instance],
+        settings: &RunSettings,
+        n_steps: usize,
+    ) -> Result<(), Error> {
+        if settings.ordering == Ordering::JacobiIvp {
+            let (t0, h) = (settings.start_time, settings.step);
+            self.propagate(plan, &plan.point, state, instances, t0, h)?;
+        }
+        let h = settings.step;
+        let mut t = settings.start_time;
+        for (fetch, instance) in plan.final_fetch.iter().zip(instances.iter_mut()) {
+            state.fetch(fetch, instance)?;
+        }
+        state.record(plan, t);
+        for _ in 0..n_steps {
+            state.capture();
+            for (c, instance) in instances.iter_mut().enumerate() {
+                state.push(&plan.pushes[c], instance)?;
+                drive(plan, c, instance, t, h)?;
+                instance.do_step(t, h)?;
+                state.fetch(&plan.final_fetch[c], instance)?;
+            }
+            // The connections apply only after every FMU has stepped.
+            for (link, &source) in self.links.iter().zip(&plan.final_source) {
+                state.connect(link, source);
+            }
+            t += h; // accumulated as fmpy's SSP master does
+            state.record(plan, t);
+        }
+        Ok(())
+    }
+
+    /// One pass of the Gauss-Seidel actions: inputs set from the values just
+    /// read, in the order of the connection graph.
+    #[allow(clippy::too_many_arguments)]
+    pub(super) fn propagate(
+        &self,
+        plan: &Plan,
+        actions: &[Action],
+        state: &mut State,
+        instances: &mut [Instance],
+        t: f64,
+        h: f64,
+    ) -> Result<(), Error> {
+        for action in actions {
+            match *action {
+                Action::Drive(c) => drive(plan, c, &mut instances[c], t, h)?,
+                Action::Fetch(f) => {
+                    let fetch = &plan.fetches[f];
+                    state.fetch(fetch, &mut instances[fetch.comp])?;
+                }
+                Action::Push(c) => {
+                    for (link, &source) in self.links.iter().zip(&plan.point_source) {
+                        if link.dst == c {
+                            state.connect(link, source);
+                        }
+                    }
+                    state.push(&plan.pushes[c], &mut instances[c])?;
+                }
+            }
+        }
+        Ok(())
+    }
+}
+
+/// Sets the step inputs of component `c` to their values at t.
+pub(super) fn drive(
+    plan: &Plan,
+    c: usize,
+    instance: &mut Instance,
+    t: f64,
+    h: f64,
+) -> Result<(), Error> {
+    for d in plan.drives.iter().filter(|d| d.comp == c) {
+        instance.set_real(&[d.vr], &[d.value(t, h)])?;
+    }
+    Ok(())
+}

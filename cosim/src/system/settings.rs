@@ -1,0 +1,145 @@
+//! One run's settings: the time grid, the ordering, the parameters, what is
+//! recorded, and the set-point steps the master applies itself.
+
+use std::str::FromStr;
+
+use crate::{Error, Parameter};
+
+/// How a communication step is ordered (the module docs of [`super`]).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Ordering {
+    GaussSeidel,
+    Jacobi,
+    JacobiIvp,
+}
+
+impl Ordering {
+    pub const ALL: [Ordering; 3] = [Ordering::GaussSeidel, Ordering::Jacobi, Ordering::JacobiIvp];
+
+    pub fn name(self) -> &'static str {
+        match self {
+            Ordering::GaussSeidel => "gauss-seidel",
+            Ordering::Jacobi => "jacobi",
+            Ordering::JacobiIvp => "jacobi-ivp",
+        }
+    }
+}
+
+impl FromStr for Ordering {
+    type Err = Error;
+    fn from_str(s: &str) -> Result<Ordering, Error> {
+        Ordering::ALL
+            .into_iter()
+            .find(|o| o.name() == s)
+            .ok_or_else(|| {
+                Error::Settings(format!(
+                    "ordering {s:?}: must be one of gauss-seidel, jacobi, jacobi-ivp"
+                ))
+            })
+    }
+}
+
+impl std::fmt::Display for Ordering {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+/// One run's settings; [`RunSettings::new`] gives every variable of every
+/// output recorded and every calculated parameter read after initialization.
+#[derive(Clone, Debug)]
+pub struct RunSettings {
+    pub start_time: f64,
+    pub stop_time: f64,
+    pub step: f64,
+    pub ordering: Ordering,
+    /// Applied after the system's own (the SSP's parameter sets), in order.
+    pub parameters: Vec<Parameter>,
+    /// `component.variable` names to record; None: every output.
+    pub record: Option<Vec<String>>,
+    /// `component.variable` names read once after initialization; None:
+    /// every calculated parameter.
+    pub after_init: Option<Vec<String>>,
+    /// Real inputs the master sets itself at every communication point (a
+    /// set-point step), after the component's connected inputs and before
+    /// its outputs are read.
+    pub step_inputs: Vec<StepInput>,
+}
+
+/// A Real input that steps from `before` to `after` at the first
+/// communication point t >= at (within 1e-9 of a step, as the Python master).
+#[derive(Clone, Debug, PartialEq)]
+pub struct StepInput {
+    /// `component.variable`
+    pub variable: String,
+    pub before: f64,
+    pub after: f64,
+    pub at: f64,
+}
+
+impl RunSettings {
+    pub fn new(start_time: f64, stop_time: f64, step: f64, ordering: Ordering) -> RunSettings {
+        RunSettings {
+            start_time,
+            stop_time,
+            step,
+            ordering,
+            parameters: Vec::new(),
+            record: None,
+            after_init: None,
+            step_inputs: Vec::new(),
+        }
+    }
+
+    /// round((stop - start) / step) steps of exactly `step`, as the Python master.
+    pub(super) fn steps(&self) -> Result<usize, Error> {
+        let span = self.stop_time - self.start_time;
+        if !(self.step.is_finite() && self.step > 0.0) {
+            return Err(Error::Settings(format!(
+                "step = {}: must be positive",
+                crate::short(self.step)
+            )));
+        }
+        let n = (span / self.step).round_ties_even();
+        let tolerance = 1e-9 * self.stop_time.abs().max(1.0);
+        if !(1.0..1e12).contains(&n)
+            || (self.start_time + n * self.step - self.stop_time).abs() > tolerance
+        {
+            return Err(Error::Settings(format!(
+                "stop_time - start_time = {} is not a positive multiple of step = {}",
+                crate::short(span),
+                crate::short(self.step)
+            )));
+        }
+        Ok(n as usize)
+    }
+}
+
+/// A [`StepInput`] resolved to its component and value reference.
+#[derive(Clone, Copy, Debug)]
+pub(super) struct Drive {
+    pub(super) comp: usize,
+    pub(super) vr: u32,
+    pub(super) before: f64,
+    pub(super) after: f64,
+    pub(super) at: f64,
+}
+
+/// A stepped input's value at the communication point t (grid step h): as
+/// the Python master computes it, `after` from the first point t >= at - 1e-9 h.
+pub(super) fn stepped(before: f64, after: f64, at: f64, t: f64, h: f64) -> f64 {
+    if t >= at - 1e-9 * h { after } else { before }
+}
+
+impl Drive {
+    pub(super) fn value(&self, t: f64, h: f64) -> f64 {
+        stepped(self.before, self.after, self.at, t, h)
+    }
+}
+
+impl StepInput {
+    /// Its value at the communication point t of a grid of step h.
+    pub fn value_at(&self, t: f64, h: f64) -> f64 {
+        stepped(self.before, self.after, self.at, t, h)
+    }
+}

@@ -1,0 +1,205 @@
+//! The values of a run in buffers allocated before the first step: a step
+//! allocates nothing.
+
+use std::ops::{Index, IndexMut};
+
+use crate::Error;
+use crate::fmu::Instance;
+use crate::model_description::VarType;
+
+use super::connections::Link;
+use super::plan::{Fetch, Plan, Push};
+use super::results::Recording;
+
+/// The buffers a value travels in: Enumerations as Integers, Booleans as
+/// fmi2Boolean.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub(super) enum Kind {
+    Real,
+    Int,
+    Bool,
+}
+
+/// One of each kind: the per-type parts of a read, a set or a buffer, indexed by [`Kind`].
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub(super) struct PerKind<T> {
+    pub(super) real: T,
+    pub(super) int: T,
+    pub(super) bool: T,
+}
+
+impl<T> Index<Kind> for PerKind<T> {
+    type Output = T;
+    fn index(&self, kind: Kind) -> &T {
+        match kind {
+            Kind::Real => &self.real,
+            Kind::Int => &self.int,
+            Kind::Bool => &self.bool,
+        }
+    }
+}
+
+impl<T> IndexMut<Kind> for PerKind<T> {
+    fn index_mut(&mut self, kind: Kind) -> &mut T {
+        match kind {
+            Kind::Real => &mut self.real,
+            Kind::Int => &mut self.int,
+            Kind::Bool => &mut self.bool,
+        }
+    }
+}
+
+pub(super) fn kind_of(t: VarType) -> Option<Kind> {
+    match t {
+        VarType::Real => Some(Kind::Real),
+        VarType::Integer | VarType::Enumeration => Some(Kind::Int),
+        VarType::Boolean => Some(Kind::Bool),
+        VarType::String => None,
+    }
+}
+
+/// Connector values, one row of each type per step (and, in Gauss-Seidel,
+/// one for the last point), row-major.
+#[derive(Clone, Debug, Default)]
+pub(crate) struct Inputs {
+    pub(super) rows: usize,
+    pub(super) real: Vec<f64>,
+    pub(super) int: Vec<i32>,
+    pub(super) bool: Vec<i32>,
+}
+
+/// The values of a run: what was read (by slot), the connector values (by
+/// link slot), the scratch buffers of the sets, and the recording.
+pub(super) struct State {
+    pub(super) real: Vec<f64>,
+    pub(super) int: Vec<i32>,
+    pub(super) bool: Vec<i32>,
+    pub(super) connector_real: Vec<f64>,
+    pub(super) connector_int: Vec<i32>,
+    pub(super) connector_bool: Vec<i32>,
+    pub(super) scratch_real: Vec<f64>,
+    pub(super) scratch_int: Vec<i32>,
+    pub(super) scratch_bool: Vec<i32>,
+    pub(super) recording: Recording,
+    pub(super) inputs: Option<Inputs>,
+}
+
+impl State {
+    /// Everything allocated up front: a step allocates nothing.
+    pub(super) fn new(plan: &Plan, links: &[Link], n_steps: usize) -> State {
+        let count = |k: Kind| links.iter().filter(|l| l.kind == k).count();
+        let rows = n_steps + 1;
+        State {
+            real: vec![0.0; plan.slots[Kind::Real]],
+            int: vec![0; plan.slots[Kind::Int]],
+            bool: vec![0; plan.slots[Kind::Bool]],
+            // Connector values start at zero (what plain Jacobi steps with first).
+            connector_real: vec![0.0; count(Kind::Real)],
+            connector_int: vec![0; count(Kind::Int)],
+            connector_bool: vec![0; count(Kind::Bool)],
+            scratch_real: Vec::with_capacity(count(Kind::Real)),
+            scratch_int: Vec::with_capacity(count(Kind::Int)),
+            scratch_bool: Vec::with_capacity(count(Kind::Bool)),
+            recording: Recording {
+                columns: plan.columns.clone(),
+                time: Vec::with_capacity(rows),
+                values: Vec::with_capacity(rows * plan.columns.len()),
+            },
+            inputs: None,
+        }
+    }
+
+    pub(super) fn fetch(&mut self, f: &Fetch, instance: &mut Instance) -> Result<(), Error> {
+        let PerKind { real, int, bool } = &f.vrs;
+        if !real.is_empty() {
+            let at = f.at[Kind::Real];
+            instance.get_real(real, &mut self.real[at..at + real.len()])?;
+        }
+        if !int.is_empty() {
+            let at = f.at[Kind::Int];
+            instance.get_integer(int, &mut self.int[at..at + int.len()])?;
+        }
+        if !bool.is_empty() {
+            let at = f.at[Kind::Bool];
+            instance.get_boolean(bool, &mut self.bool[at..at + bool.len()])?;
+        }
+        Ok(())
+    }
+
+    pub(super) fn push(&mut self, p: &Push, instance: &mut Instance) -> Result<(), Error> {
+        let PerKind { real, int, bool } = &p.vrs;
+        if !real.is_empty() {
+            self.scratch_real.clear();
+            let values = p.connectors[Kind::Real]
+                .iter()
+                .map(|&s| self.connector_real[s]);
+            self.scratch_real.extend(values);
+            instance.set_real(real, &self.scratch_real)?;
+        }
+        if !int.is_empty() {
+            self.scratch_int.clear();
+            let values = p.connectors[Kind::Int]
+                .iter()
+                .map(|&s| self.connector_int[s]);
+            self.scratch_int.extend(values);
+            instance.set_integer(int, &self.scratch_int)?;
+        }
+        if !bool.is_empty() {
+            self.scratch_bool.clear();
+            let values = p.connectors[Kind::Bool]
+                .iter()
+                .map(|&s| self.connector_bool[s]);
+            self.scratch_bool.extend(values);
+            instance.set_boolean(bool, &self.scratch_bool)?;
+        }
+        Ok(())
+    }
+
+    /// Keeps the connector values this step starts with, or the last point
+    /// has (a capturing run).
+    pub(super) fn capture(&mut self) {
+        if let Some(inputs) = &mut self.inputs {
+            inputs.rows += 1;
+            inputs.real.extend_from_slice(&self.connector_real);
+            inputs.int.extend_from_slice(&self.connector_int);
+            inputs.bool.extend_from_slice(&self.connector_bool);
+        }
+    }
+
+    /// The connector values step `k` of a capturing run started with.
+    pub(super) fn load_connectors(&mut self, inputs: &Inputs, k: usize) {
+        fn row<T: Copy>(to: &mut [T], from: &[T], k: usize) {
+            let n = to.len();
+            to.copy_from_slice(&from[k * n..(k + 1) * n]);
+        }
+        row(&mut self.connector_real, &inputs.real, k);
+        row(&mut self.connector_int, &inputs.int, k);
+        row(&mut self.connector_bool, &inputs.bool, k);
+    }
+
+    /// A read value as recorded (f64).
+    pub(super) fn value(&self, (kind, slot): (Kind, usize)) -> f64 {
+        match kind {
+            Kind::Real => self.real[slot],
+            Kind::Int => f64::from(self.int[slot]),
+            Kind::Bool => f64::from(self.bool[slot]),
+        }
+    }
+
+    /// The connector value of `link` from the read value in `source`.
+    pub(super) fn connect(&mut self, link: &Link, source: usize) {
+        match link.kind {
+            Kind::Real => self.connector_real[link.slot] = self.real[source],
+            Kind::Int => self.connector_int[link.slot] = self.int[source],
+            Kind::Bool => self.connector_bool[link.slot] = self.bool[source],
+        }
+    }
+
+    pub(super) fn record(&mut self, plan: &Plan, t: f64) {
+        self.recording.time.push(t);
+        for &column in &plan.record {
+            let value = self.value(column);
+            self.recording.values.push(value);
+        }
+    }
+}
