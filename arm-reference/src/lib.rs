@@ -20,6 +20,7 @@ use model_description::{
 };
 use serde::{Deserialize, Serialize};
 use std::f64::consts::TAU;
+use std::sync::OnceLock;
 
 /// The shape of the set-point.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -243,8 +244,12 @@ pub struct SavedArmReference {
     initialized: bool,
 }
 
+/// The instantiation token once computed ([`Model::token`]).
+static TOKEN: OnceLock<String> = OnceLock::new();
+
 impl Model for ArmReference {
     const INFO: &'static ModelInfo = &INFO;
+    const TOKEN: &'static OnceLock<String> = &TOKEN;
     type Saved = SavedArmReference;
 
     fn new(_values: &Values) -> Self {

@@ -31,6 +31,7 @@ use pendulum::Params;
 use pendulum_variables::{self as physics, ParamRefs};
 use predictive_control::Mpc;
 use serde::{Deserialize, Serialize};
+use std::sync::OnceLock;
 use swing_up::{Mode, SwingUp, wrap_angle};
 
 pub const DESIGN_METHOD: EnumType = EnumType {
@@ -856,8 +857,12 @@ impl Controller {
     }
 }
 
+/// The instantiation token once computed ([`Model::token`]).
+static TOKEN: OnceLock<String> = OnceLock::new();
+
 impl Model for Controller {
     const INFO: &'static ModelInfo = &INFO;
+    const TOKEN: &'static OnceLock<String> = &TOKEN;
     type Saved = SavedController;
 
     fn new(values: &Values) -> Self {

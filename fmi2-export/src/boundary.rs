@@ -137,7 +137,7 @@ pub fn instantiate<M: Model>(
         }
         other => return reject(format!("unknown fmuType {other}")),
     };
-    let expected = M::INFO.guid();
+    let expected = M::token();
     match guid.text("fmuGUID") {
         Ok(guid) if guid == expected => {}
         Ok(guid) => {

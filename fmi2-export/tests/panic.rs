@@ -5,7 +5,7 @@
 #![cfg(any(target_arch = "x86_64", target_arch = "aarch64"))]
 
 use std::ffi::{CStr, CString, c_char, c_void};
-use std::sync::Mutex;
+use std::sync::{Mutex, OnceLock};
 
 use fmi2_export::c_api;
 use fmi2_export::ffi::{fmi2CallbackFunctions, fmi2Status};
@@ -50,8 +50,12 @@ struct Panicking {
     steps: f64,
 }
 
+/// The instantiation token once computed ([`Model::token`]).
+static TOKEN: OnceLock<String> = OnceLock::new();
+
 impl Model for Panicking {
     const INFO: &'static ModelInfo = &INFO;
+    const TOKEN: &'static OnceLock<String> = &TOKEN;
     type Saved = f64;
 
     fn new(_: &Values) -> Self {

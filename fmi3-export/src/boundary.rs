@@ -145,7 +145,7 @@ pub fn instantiate<M: Model>(
             M::INFO.model_identifier
         ));
     }
-    let expected = M::INFO.guid();
+    let expected = M::token();
     match token.text("instantiationToken") {
         Ok(token) if token == expected => {}
         Ok(token) => {

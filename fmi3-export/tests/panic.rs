@@ -3,7 +3,7 @@
 //! and fmi3Reset makes it usable again. The model here panics on purpose.
 
 use std::ffi::{CStr, CString, c_char, c_void};
-use std::sync::Mutex;
+use std::sync::{Mutex, OnceLock};
 
 use fmi3_export::c_api;
 use fmi3_export::ffi::fmi3Status;
@@ -48,8 +48,12 @@ struct Panicking {
     steps: f64,
 }
 
+/// The instantiation token once computed ([`Model::token`]).
+static TOKEN: OnceLock<String> = OnceLock::new();
+
 impl Model for Panicking {
     const INFO: &'static ModelInfo = &INFO;
+    const TOKEN: &'static OnceLock<String> = &TOKEN;
     type Saved = f64;
 
     fn new(_: &Values) -> Self {

@@ -104,7 +104,7 @@ impl<M: Model> Instance<M> {
     /// The serialized bytes of the FMU state `handle` (SerializedFMUstateSize, SerializeFMUstate).
     pub fn serialize_fmu_state(&self, function: &str, handle: Handle) -> Result<Vec<u8>, Status> {
         let i = self.fmu_state_index(function, handle)?;
-        snapshot::serialize(&self.fmu_states.states[i], &M::INFO.guid())
+        snapshot::serialize(&self.fmu_states.states[i], M::token())
             .map_err(|why| self.fail(Status::Error, &format!("{function}: {why}")))
     }
 
@@ -142,7 +142,7 @@ impl<M: Model> Instance<M> {
             .map(|handle| self.fmu_state_index(function, handle))
             .transpose()?;
         let refuse = |why: String| self.fail(Status::Error, &format!("{function}: {why}"));
-        let state = snapshot::deserialize::<M>(bytes, &M::INFO.guid()).map_err(refuse)?;
+        let state = snapshot::deserialize::<M>(bytes, M::token()).map_err(refuse)?;
         if state.interface != self.interface {
             return Err(refuse(format!(
                 "the buffer holds the state of a {:?} instance, this one is {:?}",
@@ -170,16 +170,16 @@ pub fn forgery_refusal<M: Model>(
     inst: &mut Instance<M>,
     forge: impl FnOnce(&mut snapshot::Body<M::Saved>),
 ) -> String {
-    let token = M::INFO.guid();
+    let token = M::token();
     let target = inst.get_fmu_state("get", None).expect("GetFMUstate");
     let valid = inst
         .serialize_fmu_state("serialize", target)
         .expect("serialize");
-    let mut body = snapshot::read_body::<M::Saved>(&valid, &token).expect("read_body");
+    let mut body = snapshot::read_body::<M::Saved>(&valid, token).expect("read_body");
     forge(&mut body);
-    let forged = snapshot::write_body(&body, &token).expect("write_body");
+    let forged = snapshot::write_body(&body, token).expect("write_body");
     assert_ne!(forged, valid, "the forgery changed nothing");
-    let why = match snapshot::deserialize::<M>(&forged, &token) {
+    let why = match snapshot::deserialize::<M>(&forged, token) {
         Ok(_) => panic!("a forged FMU state was accepted"),
         Err(why) => why,
     };

@@ -1,5 +1,7 @@
 //! What a model implements: the safe side of every FMI boundary.
 
+use std::sync::OnceLock;
+
 use model_description::ModelInfo;
 use serde::Serialize;
 use serde::de::DeserializeOwned;
@@ -65,6 +67,17 @@ pub struct EventUpdate {
 pub trait Model: Clone + 'static {
     /// The model's description: its variable table and flags.
     const INFO: &'static ModelInfo;
+
+    /// Where the instantiation token (the GUID of [`Model::INFO`]) is kept once computed: a
+    /// `static` of the model's crate, filled at the first instantiation and then only read.
+    /// Formatting the whole description to hash it takes about 0.1 ms, more than the rest of
+    /// an instantiation.
+    const TOKEN: &'static OnceLock<String>;
+
+    /// The instantiation token ([`model_description::ModelInfo::guid`]), computed once.
+    fn token() -> &'static str {
+        Self::TOKEN.get_or_init(|| Self::INFO.guid())
+    }
 
     /// What an FMU state stores of the model (see [`Model::save`]): exactly what
     /// evolves during a run, in a serde type, so the snapshot format is derived.

@@ -23,6 +23,7 @@ use pendulum::{Matrix4, Params, State, Vector4};
 use pendulum_variables::{self as physics, ParamRefs};
 use realism::Realism;
 use serde::{Deserialize, Serialize};
+use std::sync::OnceLock;
 
 /// Default relative and absolute tolerance of the internal solver.
 pub const DEFAULT_TOLERANCE: f64 = 1e-12;
@@ -290,8 +291,12 @@ pub struct SavedPlant {
     elapsed: f64,
 }
 
+/// The instantiation token once computed ([`Model::token`]).
+static TOKEN: OnceLock<String> = OnceLock::new();
+
 impl Model for Plant {
     const INFO: &'static ModelInfo = &INFO;
+    const TOKEN: &'static OnceLock<String> = &TOKEN;
     // A step integrates from the state with the inputs as set: the outputs are
     // computed when a master reads them, not before each step as well.
     const STEP_USES_CALCULATED: bool = false;
