@@ -107,6 +107,23 @@ fn main() {
             );
         }
     }
+    // What a sweep computes beside each run instead of returning its trajectory.
+    let mut settings = RunSettings::new(0.0, STOP, 1e-3, Ordering::GaussSeidel);
+    settings.record = Some(STATES_AND_U.map(String::from).to_vec());
+    let run = system.run(&settings).expect("the paper's loop runs");
+    let metrics = median(
+        (0..RUNS)
+            .map(|_| {
+                cpu_seconds(|| {
+                    std::hint::black_box(cosim::batch::metrics_of(&run, &settings).unwrap());
+                })
+            })
+            .collect(),
+    );
+    println!(
+        "metrics of one run (cosim::batch::metrics_of, as a sweep computes them): {:.3} ms",
+        metrics * 1e3
+    );
     println!(
         "plant, control: each FMU stepped alone through the 10 000 steps, its inputs replayed \
          (fmi2Set + fmi2DoStep); +reads: what it adds to those runs alone to read, after each step, \

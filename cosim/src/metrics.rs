@@ -53,16 +53,41 @@ pub struct Signals<'a> {
     pub set_point: Option<&'a [f64]>,
 }
 
-/// Piecewise cubic y(t) through (t_k, y_k) with slopes dy_k.
-struct Hermite {
-    t: Vec<f64>,
-    h: Vec<f64>,
-    coef: Vec<[f64; 4]>,
-    /// The interior turning points s in (0, 1) of each piece (NaN if none).
-    crit: Vec<[f64; 2]>,
-    lo: Vec<f64>,
-    hi: Vec<f64>,
-    abs_max: Vec<f64>,
+/// Piecewise cubic y(t) through (t_k, y_k) with slopes dy_k, over the signals'
+/// own slices: nothing is allocated, each piece is formed when a query reaches
+/// it. A scan skips a piece by its control polygon (the cubic lies in the hull
+/// of its Bernstein coefficients), widened by the rounding of the exact bounds;
+/// only a piece the hull cannot rule out gets its turning points, so a scan
+/// gives what a scan of the exact bounds of every piece gives.
+struct Hermite<'a> {
+    t: &'a [f64],
+    y: &'a [f64],
+    dy: &'a [f64],
+}
+
+/// Piece k of a [`Hermite`]: its width, its cubic in s = (t - t_k) / h on
+/// [0, 1], and the interior turning points s in (0, 1) (NaN if none).
+struct Piece {
+    h: f64,
+    coef: [f64; 4],
+    crit: [f64; 2],
+}
+
+impl Piece {
+    /// (min, max, max |.|) of the cubic on [0, 1].
+    fn bounds(&self) -> (f64, f64, f64) {
+        let c = &self.coef;
+        let inner = self.crit.map(|s| eval(c, s));
+        let end = c[0] + c[1] + c[2] + c[3];
+        // f64::min/max skip the NaN of a piece without an interior extremum, as numpy's fmin/fmax
+        (
+            c[0].min(end).min(inner[0].min(inner[1])),
+            c[0].max(end).max(inner[0].max(inner[1])),
+            c[0].abs()
+                .max(end.abs())
+                .max(inner[0].abs().max(inner[1].abs())),
+        )
+    }
 }
 
 fn eval(c: &[f64; 4], s: f64) -> f64 {
@@ -74,71 +99,85 @@ fn right_of(t: &[f64], x: f64) -> usize {
     t.partition_point(|&v| v <= x)
 }
 
-impl Hermite {
-    fn new(t: &[f64], y: &[f64], dy: &[f64]) -> Hermite {
-        let n = t.len() - 1;
-        let mut h = Vec::with_capacity(n);
-        let mut coef = Vec::with_capacity(n);
-        let mut crit = Vec::with_capacity(n);
-        let (mut lo, mut hi, mut abs_max) = (
-            Vec::with_capacity(n),
-            Vec::with_capacity(n),
-            Vec::with_capacity(n),
+impl<'a> Hermite<'a> {
+    fn new(t: &'a [f64], y: &'a [f64], dy: &'a [f64]) -> Hermite<'a> {
+        Hermite { t, y, dy }
+    }
+
+    /// The number of pieces.
+    fn len(&self) -> usize {
+        self.t.len() - 1
+    }
+
+    fn piece(&self, k: usize) -> Piece {
+        let hk = self.t[k + 1] - self.t[k];
+        let (y0, y1, m0, m1) = (
+            self.y[k],
+            self.y[k + 1],
+            self.dy[k] * hk,
+            self.dy[k + 1] * hk,
         );
-        for k in 0..n {
-            let hk = t[k + 1] - t[k];
-            let (y0, y1, m0, m1) = (y[k], y[k + 1], dy[k] * hk, dy[k + 1] * hk);
-            let c = [
-                y0,
-                m0,
-                -3.0 * y0 - 2.0 * m0 + 3.0 * y1 - m1,
-                2.0 * y0 + m0 - 2.0 * y1 + m1,
-            ];
-            // the cancellation-free quadratic formula for p'(s) = 3d s^2 + 2c s + b = 0
-            let q = -(c[2] + (c[2] * c[2] - 3.0 * c[3] * c[1]).sqrt().copysign(c[2]));
-            let inside = |s: f64| {
-                if s.is_finite() && s > 0.0 && s < 1.0 {
-                    s
-                } else {
-                    f64::NAN
-                }
-            };
-            let s = [inside(q / (3.0 * c[3])), inside(c[1] / q)];
-            let inner = s.map(|s| eval(&c, s));
-            let end = c[0] + c[1] + c[2] + c[3];
-            // f64::min/max skip the NaN of a piece without an interior extremum, as numpy's fmin/fmax
-            lo.push(c[0].min(end).min(inner[0].min(inner[1])));
-            hi.push(c[0].max(end).max(inner[0].max(inner[1])));
-            abs_max.push(
-                c[0].abs()
-                    .max(end.abs())
-                    .max(inner[0].abs().max(inner[1].abs())),
-            );
-            h.push(hk);
-            coef.push(c);
-            crit.push(s);
+        let c = [
+            y0,
+            m0,
+            -3.0 * y0 - 2.0 * m0 + 3.0 * y1 - m1,
+            2.0 * y0 + m0 - 2.0 * y1 + m1,
+        ];
+        // the cancellation-free quadratic formula for p'(s) = 3d s^2 + 2c s + b = 0
+        let q = -(c[2] + (c[2] * c[2] - 3.0 * c[3] * c[1]).sqrt().copysign(c[2]));
+        let inside = |s: f64| {
+            if s.is_finite() && s > 0.0 && s < 1.0 {
+                s
+            } else {
+                f64::NAN
+            }
+        };
+        Piece {
+            h: hk,
+            coef: c,
+            crit: [inside(q / (3.0 * c[3])), inside(c[1] / q)],
         }
-        Hermite {
-            t: t.to_vec(),
-            h,
-            coef,
-            crit,
-            lo,
-            hi,
-            abs_max,
+    }
+
+    /// An interval that holds [`Piece::bounds`]'s min and max of piece k: the
+    /// hull of its Bernstein coefficients y0, y0 + m0 / 3, y1 - m1 / 3, y1,
+    /// widened by 1e-9 of its size, far beyond the rounding of either (the
+    /// cubic's coefficients are at most some 60 times that size); None for
+    /// non-finite samples.
+    fn hull(&self, k: usize) -> Option<(f64, f64)> {
+        let third = (self.t[k + 1] - self.t[k]) * (1.0 / 3.0);
+        let (y0, y1) = (self.y[k], self.y[k + 1]);
+        let (b1, b2) = (y0 + self.dy[k] * third, y1 - self.dy[k + 1] * third);
+        if !(y0 + y1 + b1 + b2).is_finite() {
+            return None;
         }
+        let (lo, hi) = (y0.min(y1).min(b1.min(b2)), y0.max(y1).max(b1.max(b2)));
+        let margin = 1e-9 * lo.abs().max(hi.abs()) + f64::MIN_POSITIVE;
+        Some((lo - margin, hi + margin))
+    }
+
+    /// Whether piece k may reach a value above `level` in magnitude (false
+    /// only where its hull rules it out).
+    fn may_exceed(&self, k: usize, level: f64) -> bool {
+        self.hull(k)
+            .is_none_or(|(lo, hi)| level.is_nan() || lo.abs().max(hi.abs()) > level)
+    }
+
+    /// Whether piece k may take one of the `levels`.
+    fn may_cross(&self, k: usize, levels: &[f64]) -> bool {
+        self.hull(k)
+            .is_none_or(|(lo, hi)| levels.iter().any(|&l| lo <= l && l <= hi))
     }
 
     fn at(&self, tq: f64) -> f64 {
-        let k = right_of(&self.t, tq)
-            .saturating_sub(1)
-            .min(self.h.len() - 1);
-        eval(&self.coef[k], (tq - self.t[k]) / self.h[k])
+        let k = right_of(self.t, tq).saturating_sub(1).min(self.len() - 1);
+        let piece = self.piece(k);
+        eval(&piece.coef, (tq - self.t[k]) / piece.h)
     }
 
-    /// Sorted s in [0, 1] where piece k equals `level`.
-    fn roots_in(&self, k: usize, level: f64) -> Vec<f64> {
-        let c = &self.coef[k];
+    /// Sorted s in [0, 1] where the piece equals `level`.
+    fn roots_in(piece: &Piece, level: f64) -> Vec<f64> {
+        let c = &piece.coef;
         if c[0] == level && c[1] == 0.0 && c[2] == 0.0 && c[3] == 0.0 {
             return Vec::new(); // a constant piece on the level: no crossing (as numpy.roots of zeros)
         }
@@ -195,18 +234,23 @@ impl Hermite {
 
     fn first_crossing(&self, levels: &[f64], after: f64) -> f64 {
         let k0 = if after.is_finite() {
-            right_of(&self.t, after).saturating_sub(1)
+            right_of(self.t, after).saturating_sub(1)
         } else {
             0
         };
-        for k in k0..self.h.len() {
-            if !levels.iter().any(|&l| self.lo[k] <= l && self.hi[k] >= l) {
+        for k in k0..self.len() {
+            if !self.may_cross(k, levels) {
+                continue;
+            }
+            let piece = self.piece(k);
+            let (lo, hi, _) = piece.bounds();
+            if !levels.iter().any(|&l| lo <= l && hi >= l) {
                 continue;
             }
             let first = levels
                 .iter()
-                .flat_map(|&l| self.roots_in(k, l))
-                .map(|s| self.t[k] + s * self.h[k])
+                .flat_map(|&l| Self::roots_in(&piece, l))
+                .map(|s| self.t[k] + s * piece.h)
                 .filter(|&x| x > after)
                 .fold(f64::INFINITY, f64::min);
             if first.is_finite() {
@@ -222,61 +266,68 @@ impl Hermite {
 
     /// max |y| over [t_from, t_end], and where.
     fn abs_max_after(&self, t_from: f64) -> (f64, f64) {
-        let n = self.h.len();
-        let k0 = right_of(&self.t, t_from).saturating_sub(1).min(n - 1);
+        let n = self.len();
+        let k0 = right_of(self.t, t_from).saturating_sub(1).min(n - 1);
         let (mut best, mut best_t) = (self.at(t_from).abs(), t_from);
         if k0 + 1 < n {
-            // the first largest, as numpy.argmax
+            // the first largest, as numpy.argmax: a later piece counts only if larger
             let mut k = k0 + 1;
+            let mut largest = self.piece(k).bounds().2;
             for j in k0 + 2..n {
-                if self.abs_max[j] > self.abs_max[k] {
-                    k = j;
+                if self.may_exceed(j, largest) {
+                    let m = self.piece(j).bounds().2;
+                    if m > largest {
+                        (k, largest) = (j, m);
+                    }
                 }
             }
-            if self.abs_max[k] > best {
+            if largest > best {
                 (best, best_t) = self.argmax_in(k);
             }
         }
         // the partial first interval [t_from, t_k0+1]
-        let s_from = (t_from - self.t[k0]) / self.h[k0];
-        for s in [self.crit[k0][0], self.crit[k0][1], 1.0] {
-            let v = eval(&self.coef[k0], s).abs();
+        let first = self.piece(k0);
+        let s_from = (t_from - self.t[k0]) / first.h;
+        for s in [first.crit[0], first.crit[1], 1.0] {
+            let v = eval(&first.coef, s).abs();
             if s.is_finite() && s >= s_from && v > best {
-                (best, best_t) = (v, self.t[k0] + s * self.h[k0]);
+                (best, best_t) = (v, self.t[k0] + s * first.h);
             }
         }
         (best, best_t)
     }
 
     fn argmax_in(&self, k: usize) -> (f64, f64) {
+        let piece = self.piece(k);
+        let c = &piece.coef;
         let mut best_s = 0.0;
-        for s in [1.0, self.crit[k][0], self.crit[k][1]] {
-            if s.is_finite() && eval(&self.coef[k], s).abs() > eval(&self.coef[k], best_s).abs() {
+        for s in [1.0, piece.crit[0], piece.crit[1]] {
+            if s.is_finite() && eval(c, s).abs() > eval(c, best_s).abs() {
                 best_s = s;
             }
         }
-        (
-            eval(&self.coef[k], best_s).abs(),
-            self.t[k] + best_s * self.h[k],
-        )
+        (eval(c, best_s).abs(), self.t[k] + best_s * piece.h)
     }
 
     /// The last time |y| leaves the band (0 if never outside, NaN if outside at the end).
     fn settling_time(&self, band: f64) -> f64 {
-        let Some(k) = self.abs_max.iter().rposition(|&m| m > band) else {
+        let Some(k) = (0..self.len())
+            .rev()
+            .find(|&k| self.may_exceed(k, band) && self.piece(k).bounds().2 > band)
+        else {
             return 0.0;
         };
-        let c = &self.coef[k];
+        let piece = self.piece(k);
+        let c = &piece.coef;
         if (c[0] + c[1] + c[2] + c[3]).abs() > band {
             return f64::NAN;
         }
-        let last = self
-            .roots_in(k, band)
+        let last = Self::roots_in(&piece, band)
             .into_iter()
-            .chain(self.roots_in(k, -band))
+            .chain(Self::roots_in(&piece, -band))
             .fold(f64::NEG_INFINITY, f64::max);
         if last.is_finite() {
-            self.t[k] + last * self.h[k]
+            self.t[k] + last * piece.h
         } else {
             f64::NAN
         }
@@ -424,4 +475,120 @@ pub fn compute(s: &Signals) -> [f64; 18] {
         0.0
     };
     m
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A decaying oscillation with a wobble, sampled with its exact slope, on a
+    /// grid of `n` points; `tail_nan` makes the last points NaN (a run that blew up).
+    fn signal(n: usize, tail_nan: bool) -> (Vec<f64>, Vec<f64>, Vec<f64>) {
+        let t: Vec<f64> = (0..n).map(|k| k as f64 * 1e-3).collect();
+        let f = |t: f64| 0.1 * (-t).exp() * (7.0 * t).cos() + 1e-3 * (90.0 * t).sin();
+        let df = |t: f64| {
+            0.1 * (-t).exp() * (-(7.0 * t).cos() - 7.0 * (7.0 * t).sin()) + 0.09 * (90.0 * t).cos()
+        };
+        let (mut y, mut dy): (Vec<f64>, Vec<f64>) = t.iter().map(|&t| (f(t), df(t))).unzip();
+        if tail_nan {
+            for k in n - 5..n {
+                (y[k], dy[k]) = (f64::NAN, f64::NAN);
+            }
+        }
+        (t, y, dy)
+    }
+
+    /// The scans with every piece's exact bounds, no hull: what the pruned scans must give.
+    fn exhaustive_abs_max_after(h: &Hermite, t_from: f64) -> (f64, f64) {
+        let n = h.len();
+        let k0 = right_of(h.t, t_from).saturating_sub(1).min(n - 1);
+        let (mut best, mut best_t) = (h.at(t_from).abs(), t_from);
+        if k0 + 1 < n {
+            let maxima: Vec<f64> = (0..n).map(|k| h.piece(k).bounds().2).collect();
+            let mut k = k0 + 1;
+            for j in k0 + 2..n {
+                if maxima[j] > maxima[k] {
+                    k = j;
+                }
+            }
+            if maxima[k] > best {
+                (best, best_t) = h.argmax_in(k);
+            }
+        }
+        let first = h.piece(k0);
+        let s_from = (t_from - h.t[k0]) / first.h;
+        for s in [first.crit[0], first.crit[1], 1.0] {
+            let v = eval(&first.coef, s).abs();
+            if s.is_finite() && s >= s_from && v > best {
+                (best, best_t) = (v, h.t[k0] + s * first.h);
+            }
+        }
+        (best, best_t)
+    }
+
+    fn exhaustive_first_crossing(h: &Hermite, levels: &[f64], after: f64) -> f64 {
+        (0..h.len())
+            .filter(|&k| h.t[k + 1] > after || !after.is_finite())
+            .find_map(|k| {
+                let piece = h.piece(k);
+                let (lo, hi, _) = piece.bounds();
+                if !levels.iter().any(|&l| lo <= l && hi >= l) {
+                    return None;
+                }
+                let first = levels
+                    .iter()
+                    .flat_map(|&l| Hermite::roots_in(&piece, l))
+                    .map(|s| h.t[k] + s * piece.h)
+                    .filter(|&x| x > after)
+                    .fold(f64::INFINITY, f64::min);
+                first.is_finite().then_some(first)
+            })
+            .unwrap_or(f64::NAN)
+    }
+
+    fn same(a: f64, b: f64) -> bool {
+        a == b || (a.is_nan() && b.is_nan())
+    }
+
+    #[test]
+    fn the_scans_pruned_by_the_hull_equal_the_scans_of_every_piece() {
+        for tail_nan in [false, true] {
+            let (t, y, dy) = signal(4001, tail_nan);
+            let h = Hermite::new(&t, &y, &dy);
+            for t_from in [0.0, 0.3137, 1.0, 2.5] {
+                let (a, b) = (
+                    h.abs_max_after(t_from),
+                    exhaustive_abs_max_after(&h, t_from),
+                );
+                assert!(same(a.0, b.0) && same(a.1, b.1), "{t_from}: {a:?} {b:?}");
+            }
+            for level in [0.0, 1e-3, 0.002, 0.01, 0.05, 0.09, 0.2] {
+                for after in [f64::NEG_INFINITY, 0.0, 0.5, 1.7] {
+                    let levels = [level, -level];
+                    let (a, b) = (
+                        h.first_crossing(&levels, after),
+                        exhaustive_first_crossing(&h, &levels, after),
+                    );
+                    assert!(same(a, b), "{level} after {after}: {a} {b}");
+                }
+                let settled = (0..h.len()).rev().find(|&k| h.piece(k).bounds().2 > level);
+                let pruned = (0..h.len())
+                    .rev()
+                    .find(|&k| h.may_exceed(k, level) && h.piece(k).bounds().2 > level);
+                assert_eq!(pruned, settled, "{level}");
+            }
+        }
+    }
+
+    #[test]
+    fn the_hull_holds_every_piece() {
+        let (t, y, dy) = signal(4001, false);
+        let h = Hermite::new(&t, &y, &dy);
+        for k in 0..h.len() {
+            let (lo, hi, abs_max) = h.piece(k).bounds();
+            let (hull_lo, hull_hi) = h.hull(k).expect("finite samples");
+            assert!(hull_lo <= lo && hi <= hull_hi, "piece {k}");
+            assert!(abs_max <= hull_lo.abs().max(hull_hi.abs()), "piece {k}");
+        }
+    }
 }
