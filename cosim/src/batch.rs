@@ -15,12 +15,25 @@ pub fn run_all(
     settings: &[RunSettings],
     threads: usize,
 ) -> Vec<Result<Run, Failure>> {
+    run_each(system, settings, threads, |outcome, _| outcome)
+}
+
+/// [`run_all`] with each outcome passed through `then` on the thread that
+/// ran it, as soon as the run ends: what a caller keeps of a run (its
+/// metrics, say) is computed on every thread, and a recording it does not
+/// keep is freed at once instead of waiting for the whole batch.
+pub fn run_each<T: Send>(
+    system: &System,
+    settings: &[RunSettings],
+    threads: usize,
+    then: impl Fn(Result<Run, Failure>, &RunSettings) -> T + Sync,
+) -> Vec<T> {
     let threads = threads.clamp(1, settings.len().max(1));
     if threads == 1 {
-        return settings.iter().map(|s| system.run(s)).collect();
+        return settings.iter().map(|s| then(system.run(s), s)).collect();
     }
     let next = AtomicUsize::new(0);
-    let mut done: Vec<(usize, Result<Run, Failure>)> = std::thread::scope(|scope| {
+    let mut done: Vec<(usize, T)> = std::thread::scope(|scope| {
         let workers: Vec<_> = (0..threads)
             .map(|_| {
                 scope.spawn(|| {
@@ -28,7 +41,7 @@ pub fn run_all(
                     loop {
                         let i = next.fetch_add(1, AtomicOrdering::Relaxed);
                         let Some(s) = settings.get(i) else { break };
-                        mine.push((i, system.run(s)));
+                        mine.push((i, then(system.run(s), s)));
                     }
                     mine
                 })

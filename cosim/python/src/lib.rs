@@ -387,34 +387,36 @@ impl System {
             Result<cosim::Run, cosim::Failure>,
             Option<Result<[f64; 18], String>>,
         );
+        // The metrics travel, not the trajectory: each run's recording is reduced to its
+        // metrics on the thread that ran it, and freed there.
+        let strip = |mut run: cosim::Run| {
+            if metrics {
+                run.recording.values = Vec::new();
+            }
+            run
+        };
         let outcomes: Vec<Measured> = py.detach(|| {
-            let runs = cosim::batch::run_all(&self.inner, &all, threads);
-            runs.into_iter()
-                .zip(&all)
-                .map(|(outcome, s)| {
-                    // a run that stopped has no metrics: its error is its result
-                    let measured = match (&outcome, metrics) {
-                        (Ok(run), true) => Some(cosim::batch::metrics_of(run, s)),
-                        _ => None,
-                    };
-                    (outcome, measured)
-                })
-                .collect()
+            cosim::batch::run_each(&self.inner, &all, threads, |outcome, s| {
+                // a run that stopped has no metrics: its error is its result
+                let measured = match (&outcome, metrics) {
+                    (Ok(run), true) => Some(cosim::batch::metrics_of(run, s)),
+                    _ => None,
+                };
+                let outcome = outcome.map(strip).map_err(|mut failure| {
+                    failure.partial = failure.partial.map(|run| Box::new(strip(*run)));
+                    failure
+                });
+                (outcome, measured)
+            })
         });
         let list = PyList::empty(py);
         for (outcome, measured) in outcomes {
-            let strip = |mut run: cosim::Run| {
-                if metrics {
-                    run.recording.values.clear(); // the metrics travel, not the trajectory
-                }
-                run
-            };
             let d = match outcome {
-                Ok(run) => run_to_py(py, &strip(run), None)?,
+                Ok(run) => run_to_py(py, &run, None)?,
                 Err(failure) => {
                     let message = failure.error.to_string();
                     let run = failure.partial.map(|r| *r).unwrap_or_default();
-                    let d = run_to_py(py, &strip(run), Some(message))?;
+                    let d = run_to_py(py, &run, Some(message))?;
                     if let cosim::Error::StepRefused {
                         component,
                         time,
