@@ -68,10 +68,13 @@ def test_an_episode_replays_bit_for_bit_from_its_seed():
     assert not np.array_equal(episode(env, actions, seed=43)[:, :4], first[:, :4])
 
 
-def test_a_vector_environment_is_its_single_environments_bit_for_bit():
+@pytest.mark.parametrize("kind", [dict(), dict(velocities="true"), dict(task="swing_up", arm_limit=0.3, episode_time=0.5)],
+                         ids=["balance", "true-velocities", "swing-up"])
+def test_a_vector_environment_is_its_single_environments_bit_for_bit(kind):
     """Sub-environment i seeded with seed + i is PendulumEnv seeded with seed + i, on worker
-    threads, through autoresets (which ignore that step's action and return reward 0)."""
-    n, task = 5, dict(randomize={"m2": 0.2}, plant={"noise_std_1": 1e-3}, control_period=0.005)
+    threads, through autoresets (which ignore that step's action and return reward 0): the
+    vector step's native arithmetic is the single step's in Python floats."""
+    n, task = 5, dict(randomize={"m2": 0.2}, plant={"noise_std_1": 1e-3}, control_period=0.005, **kind)
     envs = rip_gym.PendulumVectorEnv(n, threads=2, **task)
     singles = [rip_gym.PendulumEnv(**task) for _ in range(n)]
     obs, _ = envs.reset(seed=100)

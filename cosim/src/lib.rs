@@ -18,6 +18,10 @@
 //!   [`log`] and are kept with the run.
 //! - [`system`] checks the coupling against the FMUs and runs it in one of
 //!   three orderings, call for call as the Python master `scripts/rip/master.py`.
+//! - [`batch`] runs many settings on every core, [`metrics`] computes a run's
+//!   metrics where it ran, [`plants`] steps many instances of one FMU in
+//!   lockstep (the vector environment), and [`task`] is that environment's
+//!   per-step arithmetic.
 
 pub mod batch;
 pub mod fmu;
@@ -28,6 +32,7 @@ pub mod plants;
 pub mod replay;
 pub mod ssp;
 pub mod system;
+pub mod task;
 
 pub use fmu::Fmu;
 pub use log::LogMessage;

@@ -141,9 +141,11 @@ class _Plants:
         self.rows = np.tile(self.base_row, (n, 1))  # each plant's parameters in its episode
         self.previous = np.zeros((n, 2))  # measured angles at the last step (velocity estimates)
         self.elapsed = np.zeros(n, dtype=np.int64)
-        self.weights = np.array(task.q, dtype=float)
         # |theta1| and |theta2| beyond these end an episode (swing-up: the arm's limit only)
-        self.limits = np.array([task.arm_limit, task.fall_angle if task.task == "balance" else math.inf])
+        self.limits = (task.arm_limit, task.fall_angle if task.task == "balance" else math.inf)
+        self.kernel = rip_cosim.pendulum_step
+        self.task_arguments = (tuple(float(w) for w in task.q), float(task.r), float(task.control_period),
+                               float(task.alive_bonus), self.limits, task.velocities == "true")
 
     def seed(self, i, seed):
         self.rngs[i] = np.random.default_rng(seed)
@@ -192,31 +194,24 @@ class _Plants:
             velocities /= self.task.control_period
         return obs
 
-    # The step of n plants (numpy on blocks of columns: each call costs about a microsecond
-    # whatever its size) and of one (floats, at a fraction of numpy's overhead on one value): the
-    # same operations in the same order, so that both give the same bits.
+    # The step of n plants (the observation, reward and termination of every plant in one
+    # native call: in numpy they take some forty calls of a microsecond each) and of one
+    # (Python floats, at a fraction of numpy's overhead on one value): the same operations in
+    # the same order, so that both give the same bits.
     def step(self, actions):
         task = self.task
         u = np.minimum(np.maximum(np.asarray(actions, dtype=float).reshape(self.n), -self.u_max), self.u_max)
-        raw, log = self.native.step(u.tobytes())
+        u_bytes = u.tobytes()
+        raw, log = self.native.step(u_bytes)
+        obs, reward, terminated, state = self.kernel(raw, self.previous.tobytes(), u_bytes, *self.task_arguments)
         raw = np.frombuffer(raw).reshape(self.n, -1)
-        obs = self.observe(raw, self.previous)
         self.previous = raw[:, :2].copy()
         self.elapsed += 1
-        state = raw[:, 2:6].copy()
-        state[:, 1] = wrap(state[:, 1])
-        weighted = state * state
-        weighted *= self.weights
-        cost = weighted[:, 0] + weighted[:, 1]
-        cost += weighted[:, 2]
-        cost += weighted[:, 3]
-        cost += task.r * (u * u)
-        reward = task.control_period * (task.alive_bonus - cost)
-        beyond = np.abs(state[:, :2]) > self.limits
-        terminated = beyond[:, 0] | beyond[:, 1]
+        terminated = np.frombuffer(terminated, dtype=bool)
         truncated = self.elapsed >= self.max_steps
         truncated &= ~terminated
-        return obs, reward, terminated, truncated, state, raw[:, 6].copy(), log
+        return (np.frombuffer(obs).reshape(self.n, 4), np.frombuffer(reward), terminated, truncated,
+                np.frombuffer(state).reshape(self.n, 4), raw[:, 6].copy(), log)
 
     def step_one(self, action):
         task, q = self.task, self.task.q

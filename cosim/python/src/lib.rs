@@ -16,6 +16,8 @@
 
 use std::path::PathBuf;
 
+mod gym;
+
 use cosim::{Connection, Ordering, Parameter, RunSettings, StepInput, Value};
 use pyo3::create_exception;
 use pyo3::exceptions::PyRuntimeError;
@@ -656,6 +658,7 @@ fn rip_cosim(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<System>()?;
     m.add_class::<Plants>()?;
     m.add_function(wrap_pyfunction!(metrics, m)?)?;
+    m.add_function(wrap_pyfunction!(gym::pendulum_step, m)?)?;
     m.add("CosimError", m.py().get_type::<CosimError>())?;
     m.add("StepError", m.py().get_type::<StepError>())?;
     m.add("ORDERINGS", Ordering::ALL.map(|o| o.name()).to_vec())?;
