@@ -1,6 +1,6 @@
 """The FMI 3.0 FMUs (dist/fmi3/) driven with fmpy's FMI 3.0 classes: an instance
 addressed by variable names, and the closed loop in the master's default ordering,
-call for call as rip.master._gauss_seidel does it with the FMI 2.0 FMUs."""
+call for call as rip.fmpy_master._gauss_seidel does it with the FMI 2.0 FMUs."""
 
 import atexit
 import shutil

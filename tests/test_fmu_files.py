@@ -6,6 +6,7 @@ fmpy's validators and re-simulated with fmpy."""
 import io
 import struct
 import zipfile
+from pathlib import Path
 
 import fmpy
 import numpy as np
@@ -23,7 +24,7 @@ pytestmark = pytest.mark.filterwarnings("ignore:Please import:DeprecationWarning
 
 FMUS = compatibility.fmu_files()
 IDS = [f"{path.stem}-{version}" for version, path in FMUS]
-SCHEMA = master.Path(fmpy.__file__).parent / "schema" / "fmi3" / "fmi3TerminalsAndIcons.xsd"
+SCHEMA = Path(fmpy.__file__).parent / "schema" / "fmi3" / "fmi3TerminalsAndIcons.xsd"
 
 
 def png_size(data):

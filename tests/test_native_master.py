@@ -1,5 +1,5 @@
 """The native master (cosim/, Python extension rip_cosim, engine="native") against the
-fmpy master (rip.master), the reference: the same FMUs, the same FMI calls in the same
+fmpy master (rip.fmpy_master), the reference: the same FMUs, the same FMI calls in the same
 order, so the same trajectories bit for bit; its SSP reading, its CLI and its errors."""
 
 import subprocess

@@ -17,7 +17,7 @@
 //!   through rust-fmi (the `fmi` crate); the FMUs' logger calls reach
 //!   [`log`] and are kept with the run.
 //! - [`system`] checks the coupling against the FMUs and runs it in one of
-//!   three orderings, call for call as the Python master `scripts/rip/master.py`.
+//!   three orderings, call for call as the Python master `scripts/rip/fmpy_master.py`.
 //! - [`batch`] runs many settings on every core, [`metrics`] computes a run's
 //!   metrics where it ran, [`plants`] steps many instances of one FMU in
 //!   lockstep (the vector environment), and [`task`] is that environment's

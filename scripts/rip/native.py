@@ -6,7 +6,7 @@
     runs = loop.run_batch([{"q": (1, 1, 1, 1)}, {"q": (100, 20, 10, 1), "x0": (0, 0.2, 0, 0)}])
 
 rip.simulate(..., engine="native") uses a Loop cached per FMU file. The native master makes
-the same FMI calls in the same order as the fmpy master (rip.master), so both return the
+the same FMI calls in the same order as the fmpy master (rip.fmpy_master), so both return the
 same Result bit for bit, in each ordering.
 """
 
@@ -15,8 +15,9 @@ from pathlib import Path
 import fmpy
 import numpy as np
 
-from .master import (CONNECTIONS, CONTROLLER_FMU, ORDERINGS, PLANT_FMU, REFERENCE_CONNECTIONS, STATUS_NAMES, Result,
-                     SimulationError, StepRefused, _to_structured, scenario, unknown_variable)
+from .engine import (CONNECTIONS, CONTROLLER_FMU, PLANT_FMU, REFERENCE_CONNECTIONS, STATUS_NAMES, SimulationError,
+                     StepRefused, grid_steps, loop_result, run_settings, scenario, set_points, to_structured,
+                     unknown_variable)
 from .metrics import NEEDS
 
 try:
@@ -104,7 +105,7 @@ class Loop:
         """One run from {name: value} of each FMU, set in dict order before initialization.
         set_point (value, at) and reference_parameters as rip.simulate takes them (the latter
         needs a Loop with the reference FMU)."""
-        _check_grid(ordering, stop_time, step, start_time)
+        grid_steps(ordering, stop_time, step, start_time)
         if set_point is not None and reference_parameters is not None:
             raise ValueError("set_point and reference_parameters both set theta1_ref: give one")
         if (reference_parameters is not None) != self.has_reference:
@@ -139,7 +140,7 @@ class Loop:
             raise ValueError("run_batch runs the plant-controller loop: use a Loop without reference_fmu")
         if errors not in ("raise", "keep"):
             raise ValueError(f"errors {errors!r}: must be 'raise' or 'keep'")
-        _check_grid(ordering, stop_time, step, start_time)
+        grid_steps(ordering, stop_time, step, start_time)
         values = []
         for s in scenarios:
             plant_values, controller_values = scenario(**s)
@@ -172,7 +173,7 @@ class Loop:
             raise ValueError("run_batch_metrics runs the plant-controller loop: use a Loop without reference_fmu")
         if not (isinstance(threads, int) and threads >= 1):
             raise ValueError(f"threads {threads!r}: must be a whole number >= 1")
-        _check_grid(ordering, stop_time, step, start_time)
+        grid_steps(ordering, stop_time, step, start_time)
         sets = [self._checked(_parameters(*scenario(**s))) for s in scenarios]
         gains = [f"controller.K{i}" for i in range(1, 5)]
         try:
@@ -204,59 +205,22 @@ class Loop:
         for c in self.components:
             names = [n for n in self.outputs[c] if f"{c}.{n}" in columns]  # all, unless record chose
             rows = table[:, [columns.index(f"{c}.{n}") for n in names]]
-            parts[c] = _to_structured(names, rows)
+            parts[c] = to_structured(names, rows)
         after_init = dict(raw["after_init"])
         design = after_init["controller.design"]
         parameters = {n: after_init[n] for n in self.parameter_names}
         calculated = {n: after_init[n] for n in self.calculated_names}
         time = np.frombuffer(raw["time"], dtype=np.float64).copy()
         if self.has_reference:
-            set_points = parts["reference"]["theta1_ref"].copy()
-        else:  # rip.master._step_reference at every point, as one array operation
-            initial = float(controller_values.get("theta1_ref", 0.0))
-            set_points = np.full(len(time), initial)
-            if set_point is not None:
-                value, at = float(set_point[0]), float(set_point[1])
-                set_points[time >= at - 1e-9 * step] = value
-        settings = {
-            "design": self.design_names[design],
-            "ordering": ordering,
-            "step": step,
-            "start_time": start_time,
-            "stop_time": stop_time,
-            "set_point": None if set_point is None else (float(set_point[0]), float(set_point[1])),
-            "plant_parameters": plant_values,
-            "controller_parameters": controller_values,
-        }
-        if self.has_reference:
-            settings["reference_parameters"] = dict(reference_values)
-        k = np.array([calculated[f"controller.K{i}"] for i in range(1, 5)])
-        cl = np.array([complex(calculated[f"controller.cl_re_{i}"], calculated[f"controller.cl_im_{i}"])
-                       for i in range(1, 5)])
-        return Result(
-            time=time,
-            plant=parts["plant"],
-            controller=parts["controller"],
-            gains=k,
-            closed_loop_poles=cl,
-            calculated=calculated,
-            settings=settings,
-            # grouped per instance as the fmpy master keeps them (raw["log"] is chronological)
-            log=[line for c in self.components for line in raw["log"] if line.startswith(f"[{c} ")],
-            parameters=parameters,
-            set_point=set_points,
-            outputs=parts,
-        )
-
-
-def _check_grid(ordering, stop_time, step, start_time):
-    """The fmpy master's checks, with its ValueErrors."""
-    if ordering not in ORDERINGS:
-        raise ValueError(f"ordering {ordering!r}: must be one of {ORDERINGS}")
-    n_steps = int(round((stop_time - start_time) / step))
-    if n_steps < 1 or abs(start_time + n_steps * step - stop_time) > 1e-9 * max(1.0, abs(stop_time)):
-        raise ValueError(f"stop_time - start_time = {stop_time - start_time} is not a multiple of step = {step}")
-
+            theta1_ref = parts["reference"]["theta1_ref"].copy()
+        else:
+            theta1_ref = set_points(time, controller_values.get("theta1_ref", 0.0), set_point, step)
+        settings = run_settings(ordering, step, start_time, stop_time, set_point, plant_values, controller_values,
+                                reference_values if self.has_reference else None,
+                                design=self.design_names[design])
+        # the log grouped per instance as the fmpy master keeps it (raw["log"] is chronological)
+        log = [line for c in self.components for line in raw["log"] if line.startswith(f"[{c} ")]
+        return loop_result(time, parts, calculated, parameters, log, settings, theta1_ref)
 
 def _refused(raw, exception, result):
     """The error of a run that stopped: StepRefused for a refused step (as the fmpy master

@@ -315,7 +315,7 @@ impl Trajectory {
 /// initialized). At each `t_k = k h`: read the plant outputs theta1 theta2
 /// omega1 omega2, set them on the controller, read the controller's u, set
 /// the plant's u, record, then step the plant and the controller (the
-/// "gauss-seidel" ordering of `scripts/rip/master.py`, with the same t_k).
+/// "gauss-seidel" ordering of `scripts/rip/fmpy_master.py`, with the same t_k).
 pub fn closed_loop(
     plant: &mut impl CoSim,
     controller: &mut impl CoSim,

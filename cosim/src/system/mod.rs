@@ -2,7 +2,7 @@
 //!
 //! Three orderings of a communication step from t to t + h, each making the
 //! same FMI calls in the same order as the Python master
-//! (`scripts/rip/master.py`), so both give the same trajectory bit for bit:
+//! (`scripts/rip/fmpy_master.py`), so both give the same trajectory bit for bit:
 //!
 //! - [`Ordering::GaussSeidel`]: at each communication point the connections
 //!   are evaluated in the order of the connection graph: an FMU's inputs are
