@@ -59,74 +59,172 @@ pub(super) struct Plan {
     pub(super) drives: Vec<Drive>,
 }
 
+/// Where the values read from the FMUs live: slots handed out in the order of
+/// the reads, per kind.
+struct Layout<'a> {
+    system: &'a System,
+    slots: PerKind<usize>,
+}
+
+impl Layout<'_> {
+    /// A read of the variables `vars` of component `c`, into the next slots.
+    fn fetch(&mut self, c: usize, vars: Vec<usize>) -> Fetch {
+        let md = &self.system.components[c].fmu.model_description;
+        let mut f = Fetch {
+            comp: c,
+            at: self.slots,
+            ..Fetch::default()
+        };
+        for &v in &vars {
+            let var = &md.variables[v];
+            let k = kind_of(var.var_type).expect("no String variable is read");
+            f.vrs[k].push(var.value_reference);
+            self.slots[k] += 1;
+        }
+        f.vars = vars;
+        f
+    }
+
+    /// Where the read `f` puts variable `v`.
+    fn slot_in(&self, f: &Fetch, v: usize) -> (Kind, usize) {
+        let md = &self.system.components[f.comp].fmu.model_description;
+        let kind = kind_of(md.variables[v].var_type).expect("no String variable is read");
+        let before = f
+            .vars
+            .iter()
+            .take_while(|&&w| w != v)
+            .filter(|&&w| kind_of(md.variables[w].var_type) == Some(kind));
+        (kind, f.at[kind] + before.count())
+    }
+}
+
+/// The reads and sets of a Gauss-Seidel communication point.
+struct Point {
+    fetches: Vec<Fetch>,
+    actions: Vec<Action>,
+    /// Per link: the slot its source value is read into.
+    source: Vec<usize>,
+}
+
 impl System {
     pub(super) fn plan(&self, settings: &RunSettings) -> Result<Plan, Error> {
         let n = self.components.len();
         let md = |c: usize| &self.components[c].fmu.model_description;
         let drives = self.resolve_step_inputs(&settings.step_inputs)?;
-        let has_drive = |c: usize| drives.iter().any(|d| d.comp == c);
-        let mut driven = vec![false; n];
-        // What each component records, in the order of its ModelVariables.
-        let mut recorded: Vec<Vec<bool>> =
+        let record_order = self.recorded(settings)?;
+        // What each component records or connects, by variable.
+        let mut needed: Vec<Vec<bool>> =
             (0..n).map(|c| vec![false; md(c).variables.len()]).collect();
-        let mut record_order = Vec::new();
-        match &settings.record {
-            None => {
-                for (c, flags) in recorded.iter_mut().enumerate() {
-                    for (v, var) in md(c).variables.iter().enumerate() {
-                        if var.causality == Causality::Output {
-                            flags[v] = true;
-                            record_order.push((c, v));
-                        }
-                    }
-                }
-            }
-            Some(names) => {
-                for name in names {
-                    let (c, v) = self.locate(name, "recorded variable")?;
-                    if kind_of(md(c).variables[v].var_type).is_none() {
-                        return Err(Error::Settings(format!(
-                            "{name}: String variables cannot be recorded"
-                        )));
-                    }
-                    if !recorded[c][v] {
-                        recorded[c][v] = true;
-                        record_order.push((c, v));
-                    }
-                }
-            }
+        for &(c, v) in &record_order {
+            needed[c][v] = true;
         }
-        let mut needed = recorded.clone();
         for l in &self.links {
             needed[l.src][l.src_var] = true;
         }
-        let mut slots = PerKind::default();
-        let mut new_fetch = |c: usize, vars: Vec<usize>| {
-            let mut f = Fetch {
-                comp: c,
-                ..Fetch::default()
-            };
-            f.at = slots;
-            for &v in &vars {
-                let var = &md(c).variables[v];
-                let k = kind_of(var.var_type).expect("no String variable is read");
-                f.vrs[k].push(var.value_reference);
-                slots[k] += 1;
-            }
-            f.vars = vars;
-            f
+        let mut layout = Layout {
+            system: self,
+            slots: PerKind::default(),
         };
-        let slot_in = |f: &Fetch, v: usize| -> (Kind, usize) {
-            let var = &md(f.comp).variables[v];
-            let kind = kind_of(var.var_type).expect("no String variable is read");
-            let before = f
-                .vars
-                .iter()
-                .take_while(|&&w| w != v)
-                .filter(|&&w| kind_of(md(f.comp).variables[w].var_type) == Some(kind));
-            (kind, f.at[kind] + before.count())
-        };
+        let point = self.gauss_seidel_point(&needed, &drives, &mut layout)?;
 
+        // Jacobi: each FMU reads everything it needs right after its step.
+        let final_fetch: Vec<Fetch> = (0..n)
+            .map(|c| {
+                let vars = (0..md(c).variables.len())
+                    .filter(|&v| needed[c][v])
+                    .collect();
+                layout.fetch(c, vars)
+            })
+            .collect();
+        let final_source = self
+            .links
+            .iter()
+            .map(|l| layout.slot_in(&final_fetch[l.src], l.src_var).1)
+            .collect();
+        // Recorded values: in Gauss-Seidel each from the last read of it in
+        // the point.
+        let mut last_read: HashMap<(usize, usize), usize> = HashMap::new();
+        for action in &point.actions {
+            if let Action::Fetch(f) = *action {
+                for &v in &point.fetches[f].vars {
+                    last_read.insert((point.fetches[f].comp, v), f);
+                }
+            }
+        }
+        let record_final: Vec<(Kind, usize)> = record_order
+            .iter()
+            .map(|&(c, v)| layout.slot_in(&final_fetch[c], v))
+            .collect();
+        let record = match settings.ordering {
+            Ordering::GaussSeidel => record_order
+                .iter()
+                .map(|&(c, v)| layout.slot_in(&point.fetches[last_read[&(c, v)]], v))
+                .collect(),
+            _ => record_final.clone(),
+        };
+        let columns = record_order
+            .iter()
+            .map(|&(c, v)| format!("{}.{}", self.components[c].name, md(c).variables[v].name))
+            .collect();
+        Ok(Plan {
+            fetches: point.fetches,
+            point: point.actions,
+            final_fetch,
+            pushes: self.pushes(),
+            point_source: point.source,
+            final_source,
+            record,
+            record_final,
+            record_component: record_order.iter().map(|&(c, _)| c).collect(),
+            columns,
+            after_init: self.read_after_init(settings)?,
+            slots: layout.slots,
+            drives,
+        })
+    }
+
+    /// The recorded variables (component, variable), in the order of the
+    /// columns: every output, or the settings' own list.
+    fn recorded(&self, settings: &RunSettings) -> Result<Vec<(usize, usize)>, Error> {
+        let md = |c: usize| &self.components[c].fmu.model_description;
+        let Some(names) = &settings.record else {
+            return Ok((0..self.components.len())
+                .flat_map(|c| {
+                    md(c)
+                        .variables
+                        .iter()
+                        .enumerate()
+                        .filter(|(_, var)| var.causality == Causality::Output)
+                        .map(move |(v, _)| (c, v))
+                })
+                .collect());
+        };
+        let mut order = Vec::new();
+        for name in names {
+            let (c, v) = self.locate(name, "recorded variable")?;
+            if kind_of(md(c).variables[v].var_type).is_none() {
+                return Err(Error::Settings(format!(
+                    "{name}: String variables cannot be recorded"
+                )));
+            }
+            if !order.contains(&(c, v)) {
+                order.push((c, v));
+            }
+        }
+        Ok(order)
+    }
+
+    /// Gauss-Seidel: which FMU is set and read when at a communication point.
+    fn gauss_seidel_point(
+        &self,
+        needed: &[Vec<bool>],
+        drives: &[Drive],
+        layout: &mut Layout,
+    ) -> Result<Point, Error> {
+        let n = self.components.len();
+        let md = |c: usize| &self.components[c].fmu.model_description;
+        let has_drive = |c: usize| drives.iter().any(|d| d.comp == c);
+        let mut driven = vec![false; n];
         // Gauss-Seidel: which FMU is set and read when.
         let inputs_of = |c: usize| -> Vec<usize> {
             (0..self.links.len())
@@ -159,8 +257,9 @@ impl System {
                 // Each input takes the value its source had when it was read for this point.
                 for l in inputs_of(c) {
                     let link = &self.links[l];
-                    point_source[l] =
-                        slot_in(&fetches[known[&(link.src, link.src_var)]], link.src_var).1;
+                    point_source[l] = layout
+                        .slot_in(&fetches[known[&(link.src, link.src_var)]], link.src_var)
+                        .1;
                 }
                 pushed[c] = true;
                 // A value read earlier in this point stays valid unless it
@@ -186,7 +285,7 @@ impl System {
                         known.insert((c, v), fetches.len());
                     }
                     point.push(Action::Fetch(fetches.len()));
-                    fetches.push(new_fetch(c, vars));
+                    fetches.push(layout.fetch(c, vars));
                 }
                 continue;
             }
@@ -244,95 +343,54 @@ impl System {
                 driven[c] = true;
             }
             point.push(Action::Fetch(fetches.len()));
-            fetches.push(new_fetch(c, all));
+            fetches.push(layout.fetch(c, all));
         }
 
-        // Jacobi: each FMU reads everything it needs right after its step.
-        let final_fetch: Vec<Fetch> = (0..n)
-            .map(|c| {
-                new_fetch(
-                    c,
-                    (0..md(c).variables.len())
-                        .filter(|&v| needed[c][v])
-                        .collect(),
-                )
-            })
-            .collect();
-        let final_source = self
-            .links
-            .iter()
-            .map(|l| slot_in(&final_fetch[l.src], l.src_var).1)
-            .collect();
-        // Recorded values: in Gauss-Seidel each from the last read of it in
-        // the point.
-        let mut last_read: HashMap<(usize, usize), usize> = HashMap::new();
-        for action in &point {
-            if let Action::Fetch(f) = *action {
-                for &v in &fetches[f].vars {
-                    last_read.insert((fetches[f].comp, v), f);
-                }
-            }
-        }
-        let record_gs: Vec<(Kind, usize)> = record_order
-            .iter()
-            .map(|&(c, v)| slot_in(&fetches[last_read[&(c, v)]], v))
-            .collect();
-        let record_final: Vec<(Kind, usize)> = record_order
-            .iter()
-            .map(|&(c, v)| slot_in(&final_fetch[c], v))
-            .collect();
-        let record = match settings.ordering {
-            Ordering::GaussSeidel => record_gs,
-            _ => record_final.clone(),
-        };
-        let record_component = record_order.iter().map(|&(c, _)| c).collect();
-        let columns = record_order
-            .iter()
-            .map(|&(c, v)| format!("{}.{}", self.components[c].name, md(c).variables[v].name))
-            .collect();
+        Ok(Point {
+            fetches,
+            actions: point,
+            source: point_source,
+        })
+    }
 
-        let pushes = (0..n)
+    /// Each component's connected inputs, in connection order.
+    fn pushes(&self) -> Vec<Push> {
+        (0..self.components.len())
             .map(|c| {
                 let mut p = Push::default();
-                for l in inputs_of(c) {
-                    let link = &self.links[l];
+                for link in self.links.iter().filter(|l| l.dst == c) {
                     let k = link.kind;
-                    p.vrs[k].push(md(c).variables[link.dst_var].value_reference);
+                    p.vrs[k].push(
+                        self.components[c].fmu.model_description.variables[link.dst_var]
+                            .value_reference,
+                    );
                     p.connectors[k].push(link.slot);
                 }
                 p
             })
-            .collect();
-        let after_init = match &settings.after_init {
-            None => (0..n)
+            .collect()
+    }
+
+    /// The variables read once after initialization: every calculated
+    /// parameter, or the settings' own list.
+    fn read_after_init(&self, settings: &RunSettings) -> Result<Vec<(usize, usize)>, Error> {
+        match &settings.after_init {
+            None => Ok((0..self.components.len())
                 .flat_map(|c| {
-                    md(c)
+                    self.components[c]
+                        .fmu
+                        .model_description
                         .variables
                         .iter()
                         .enumerate()
                         .filter(|(_, v)| v.causality == Causality::CalculatedParameter)
                         .map(move |(v, _)| (c, v))
                 })
-                .collect(),
+                .collect()),
             Some(names) => names
                 .iter()
                 .map(|name| self.locate(name, "variable read after initialization"))
-                .collect::<Result<_, _>>()?,
-        };
-        Ok(Plan {
-            fetches,
-            point,
-            final_fetch,
-            pushes,
-            point_source,
-            final_source,
-            record,
-            record_final,
-            record_component,
-            columns,
-            after_init,
-            slots,
-            drives,
-        })
+                .collect(),
+        }
     }
 }
