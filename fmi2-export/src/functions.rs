@@ -36,7 +36,12 @@ macro_rules! fmi2_functions {
             use super::*;
             $(
                 $(#[$meta])*
-                pub unsafe extern "C" fn $name<M: Model>($($arg: $ty),*) -> $ret $body
+                pub unsafe extern "C" fn $name<M: Model>($($arg: $ty),*) -> $ret {
+                    // The function's name, for its messages: from the list, never retyped.
+                    #[allow(dead_code)]
+                    const F: &str = stringify!($name);
+                    $body
+                }
             )*
         }
 
@@ -96,7 +101,6 @@ fn fmi2SetDebugLogging(
     n: usize,
     categories: *const fmi2String,
 ) -> fmi2Status {
-    const F: &str = "fmi2SetDebugLogging";
     // SAFETY: `c` is NULL or a live instance of M; `categories` holds `n` strings.
     let (inst, pointers) = unsafe { (instance::<M>(c), slice(categories, n)) };
     guarded(inst, F, allowed::SET_DEBUG_LOGGING, |inst| {
@@ -149,7 +153,6 @@ fn fmi2SetupExperiment(
     stop_time_defined: fmi2Boolean,
     stop_time: fmi2Real,
 ) -> fmi2Status {
-    const F: &str = "fmi2SetupExperiment";
     let experiment = Experiment {
         tolerance: boolean(tolerance_defined).then_some(tolerance),
         start_time,
@@ -171,7 +174,6 @@ fn fmi2EnterInitializationMode(c: fmi2Component) -> fmi2Status {
 }
 
 fn fmi2ExitInitializationMode(c: fmi2Component) -> fmi2Status {
-    const F: &str = "fmi2ExitInitializationMode";
     // SAFETY: `c` is NULL or a live instance of M.
     let inst = unsafe { instance::<M>(c) };
     guarded(inst, F, allowed::EXIT_INITIALIZATION, |inst| Ok(inst.exit_initialization(F)))
@@ -195,7 +197,6 @@ fn fmi2GetReal(
     nvr: usize,
     value: *mut fmi2Real,
 ) -> fmi2Status {
-    const F: &str = "fmi2GetReal";
     // SAFETY: `c` is NULL or a live instance of M; the arrays hold `nvr` elements.
     let (inst, vrs, out) = unsafe { (instance::<M>(c), slice(vr, nvr), slice_mut(value, nvr)) };
     guarded(inst, F, allowed::GET, |inst| {
@@ -213,7 +214,6 @@ fn fmi2GetInteger(
     nvr: usize,
     value: *mut fmi2Integer,
 ) -> fmi2Status {
-    const F: &str = "fmi2GetInteger";
     // SAFETY: `c` is NULL or a live instance of M; the arrays hold `nvr` elements.
     let (inst, vrs, out) = unsafe { (instance::<M>(c), slice(vr, nvr), slice_mut(value, nvr)) };
     guarded(inst, F, allowed::GET, |inst| {
@@ -231,7 +231,6 @@ fn fmi2GetBoolean(
     nvr: usize,
     value: *mut fmi2Boolean,
 ) -> fmi2Status {
-    const F: &str = "fmi2GetBoolean";
     // SAFETY: `c` is NULL or a live instance of M; the arrays hold `nvr` elements.
     let (inst, vrs, out) = unsafe { (instance::<M>(c), slice(vr, nvr), slice_mut(value, nvr)) };
     guarded(inst, F, allowed::GET, |inst| {
@@ -246,7 +245,6 @@ fn fmi2GetString(
     nvr: usize,
     value: *mut fmi2String,
 ) -> fmi2Status {
-    const F: &str = "fmi2GetString";
     // SAFETY: `c` is NULL or a live instance of M; `vr` holds `nvr` elements.
     let (inst, vrs) = unsafe { (instance::<M>(c), slice(vr, nvr)) };
     guarded(inst, F, allowed::GET, |inst| strings(inst, F, vrs, value.is_null()))
@@ -258,7 +256,6 @@ fn fmi2SetReal(
     nvr: usize,
     value: *const fmi2Real,
 ) -> fmi2Status {
-    const F: &str = "fmi2SetReal";
     // SAFETY: `c` is NULL or a live instance of M; the arrays hold `nvr` elements.
     let (inst, vrs, values) = unsafe { (instance::<M>(c), slice(vr, nvr), slice(value, nvr)) };
     guarded(inst, F, allowed::SET, |inst| {
@@ -273,7 +270,6 @@ fn fmi2SetInteger(
     nvr: usize,
     value: *const fmi2Integer,
 ) -> fmi2Status {
-    const F: &str = "fmi2SetInteger";
     // SAFETY: `c` is NULL or a live instance of M; the arrays hold `nvr` elements.
     let (inst, vrs, values) = unsafe { (instance::<M>(c), slice(vr, nvr), slice(value, nvr)) };
     guarded(inst, F, allowed::SET_DISCRETE, |inst| {
@@ -288,7 +284,6 @@ fn fmi2SetBoolean(
     nvr: usize,
     value: *const fmi2Boolean,
 ) -> fmi2Status {
-    const F: &str = "fmi2SetBoolean";
     // SAFETY: `c` is NULL or a live instance of M; the arrays hold `nvr` elements.
     let (inst, vrs, values) = unsafe { (instance::<M>(c), slice(vr, nvr), slice(value, nvr)) };
     guarded(inst, F, allowed::SET_DISCRETE, |inst| {
@@ -303,14 +298,12 @@ fn fmi2SetString(
     nvr: usize,
     value: *const fmi2String,
 ) -> fmi2Status {
-    const F: &str = "fmi2SetString";
     // SAFETY: `c` is NULL or a live instance of M; `vr` holds `nvr` elements.
     let (inst, vrs) = unsafe { (instance::<M>(c), slice(vr, nvr)) };
     guarded(inst, F, allowed::SET_DISCRETE, |inst| strings(inst, F, vrs, value.is_null()))
 }
 
 fn fmi2GetFMUstate(c: fmi2Component, state: *mut fmi2FMUstate) -> fmi2Status {
-    const F: &str = "fmi2GetFMUstate";
     // SAFETY: `c` is NULL or a live instance of M; `state` is NULL or writable.
     let (inst, slot) = unsafe { (instance::<M>(c), state.as_mut()) };
     guarded(inst, F, allowed::FMU_STATE, |inst| {
@@ -321,7 +314,6 @@ fn fmi2GetFMUstate(c: fmi2Component, state: *mut fmi2FMUstate) -> fmi2Status {
 }
 
 fn fmi2SetFMUstate(c: fmi2Component, state: fmi2FMUstate) -> fmi2Status {
-    const F: &str = "fmi2SetFMUstate";
     // SAFETY: `c` is NULL or a live instance of M.
     let inst = unsafe { instance::<M>(c) };
     guarded(inst, F, allowed::FMU_STATE, |inst| {
@@ -331,7 +323,6 @@ fn fmi2SetFMUstate(c: fmi2Component, state: fmi2FMUstate) -> fmi2Status {
 }
 
 fn fmi2FreeFMUstate(c: fmi2Component, state: *mut fmi2FMUstate) -> fmi2Status {
-    const F: &str = "fmi2FreeFMUstate";
     // SAFETY: `c` is NULL or a live instance of M; `state` is NULL or writable.
     let (inst, slot) = unsafe { (instance::<M>(c), state.as_mut()) };
     guarded(inst, F, allowed::FMU_STATE, |inst| {
@@ -349,7 +340,6 @@ fn fmi2SerializedFMUstateSize(
     state: fmi2FMUstate,
     size: *mut usize,
 ) -> fmi2Status {
-    const F: &str = "fmi2SerializedFMUstateSize";
     // SAFETY: `c` is NULL or a live instance of M; `size` is NULL or writable.
     let (inst, size) = unsafe { (instance::<M>(c), size.as_mut()) };
     guarded(inst, F, allowed::FMU_STATE, |inst| {
@@ -366,7 +356,6 @@ fn fmi2SerializeFMUstate(
     buffer: *mut fmi2Byte,
     size: usize,
 ) -> fmi2Status {
-    const F: &str = "fmi2SerializeFMUstate";
     // SAFETY: `c` is NULL or a live instance of M; `buffer` holds `size` bytes.
     let (inst, out) = unsafe { (instance::<M>(c), slice_mut(buffer.cast::<u8>(), size)) };
     guarded(inst, F, allowed::FMU_STATE, |inst| {
@@ -382,7 +371,6 @@ fn fmi2DeSerializeFMUstate(
     size: usize,
     state: *mut fmi2FMUstate,
 ) -> fmi2Status {
-    const F: &str = "fmi2DeSerializeFMUstate";
     // SAFETY: `c` is NULL or a live instance of M; `buffer` holds `size` bytes;
     // `state` is NULL or writable.
     let (inst, bytes, slot) = unsafe { (instance::<M>(c), slice(buffer.cast::<u8>(), size), state.as_mut()) };
@@ -403,7 +391,6 @@ fn fmi2GetDirectionalDerivative(
     dv_known: *const fmi2Real,
     dv_unknown: *mut fmi2Real,
 ) -> fmi2Status {
-    const F: &str = "fmi2GetDirectionalDerivative";
     // SAFETY: `c` is NULL or a live instance of M; the arrays hold `n_unknown`
     // and `n_known` elements.
     let (inst, unknowns, knowns, seed, out) = unsafe {
@@ -427,7 +414,6 @@ fn fmi2GetDirectionalDerivative(
 // Model Exchange.
 
 fn fmi2EnterEventMode(c: fmi2Component) -> fmi2Status {
-    const F: &str = "fmi2EnterEventMode";
     // SAFETY: `c` is NULL or a live instance of M.
     let inst = unsafe { instance::<M>(c) };
     guarded(inst, F, allowed::ENTER_EVENT_MODE, |inst| {
@@ -437,7 +423,6 @@ fn fmi2EnterEventMode(c: fmi2Component) -> fmi2Status {
 }
 
 fn fmi2NewDiscreteStates(c: fmi2Component, event_info: *mut fmi2EventInfo) -> fmi2Status {
-    const F: &str = "fmi2NewDiscreteStates";
     // SAFETY: `c` is NULL or a live instance of M; `event_info` is NULL or writable.
     let (inst, info) = unsafe { (instance::<M>(c), event_info.as_mut()) };
     guarded(inst, F, allowed::NEW_DISCRETE_STATES, |inst| {
@@ -459,7 +444,6 @@ fn fmi2NewDiscreteStates(c: fmi2Component, event_info: *mut fmi2EventInfo) -> fm
 }
 
 fn fmi2EnterContinuousTimeMode(c: fmi2Component) -> fmi2Status {
-    const F: &str = "fmi2EnterContinuousTimeMode";
     // SAFETY: `c` is NULL or a live instance of M.
     let inst = unsafe { instance::<M>(c) };
     guarded(inst, F, allowed::ENTER_CONTINUOUS_TIME_MODE, |inst| {
@@ -474,7 +458,6 @@ fn fmi2CompletedIntegratorStep(
     enter_event_mode: *mut fmi2Boolean,
     terminate_simulation: *mut fmi2Boolean,
 ) -> fmi2Status {
-    const F: &str = "fmi2CompletedIntegratorStep";
     // SAFETY: `c` is NULL or a live instance of M; the flags are NULL or writable.
     let (inst, enter, terminate) =
         unsafe { (instance::<M>(c), enter_event_mode.as_mut(), terminate_simulation.as_mut()) };
@@ -489,7 +472,6 @@ fn fmi2CompletedIntegratorStep(
 }
 
 fn fmi2SetTime(c: fmi2Component, time: fmi2Real) -> fmi2Status {
-    const F: &str = "fmi2SetTime";
     // SAFETY: `c` is NULL or a live instance of M.
     let inst = unsafe { instance::<M>(c) };
     guarded(inst, F, allowed::SET_TIME, |inst| {
@@ -499,7 +481,6 @@ fn fmi2SetTime(c: fmi2Component, time: fmi2Real) -> fmi2Status {
 }
 
 fn fmi2SetContinuousStates(c: fmi2Component, x: *const fmi2Real, nx: usize) -> fmi2Status {
-    const F: &str = "fmi2SetContinuousStates";
     // SAFETY: `c` is NULL or a live instance of M; `x` holds `nx` elements.
     let (inst, x) = unsafe { (instance::<M>(c), slice(x, nx)) };
     guarded(inst, F, allowed::SET_CONTINUOUS_STATES, |inst| {
@@ -510,7 +491,6 @@ fn fmi2SetContinuousStates(c: fmi2Component, x: *const fmi2Real, nx: usize) -> f
 }
 
 fn fmi2GetDerivatives(c: fmi2Component, derivatives: *mut fmi2Real, nx: usize) -> fmi2Status {
-    const F: &str = "fmi2GetDerivatives";
     // SAFETY: `c` is NULL or a live instance of M; `derivatives` holds `nx` elements.
     let (inst, out) = unsafe { (instance::<M>(c), slice_mut(derivatives, nx)) };
     guarded(inst, F, allowed::GET_DERIVATIVES, |inst| {
@@ -525,7 +505,6 @@ fn fmi2GetEventIndicators(
     _event_indicators: *mut fmi2Real,
     ni: usize,
 ) -> fmi2Status {
-    const F: &str = "fmi2GetEventIndicators";
     // SAFETY: `c` is NULL or a live instance of M.
     let inst = unsafe { instance::<M>(c) };
     guarded(inst, F, allowed::GET_EVENT_INDICATORS, |inst| {
@@ -535,7 +514,6 @@ fn fmi2GetEventIndicators(
 }
 
 fn fmi2GetContinuousStates(c: fmi2Component, x: *mut fmi2Real, nx: usize) -> fmi2Status {
-    const F: &str = "fmi2GetContinuousStates";
     // SAFETY: `c` is NULL or a live instance of M; `x` holds `nx` elements.
     let (inst, out) = unsafe { (instance::<M>(c), slice_mut(x, nx)) };
     guarded(inst, F, allowed::GET_CONTINUOUS_STATES, |inst| {
@@ -550,7 +528,6 @@ fn fmi2GetNominalsOfContinuousStates(
     x_nominal: *mut fmi2Real,
     nx: usize,
 ) -> fmi2Status {
-    const F: &str = "fmi2GetNominalsOfContinuousStates";
     // SAFETY: `c` is NULL or a live instance of M; `x_nominal` holds `nx` elements.
     let (inst, out) = unsafe { (instance::<M>(c), slice_mut(x_nominal, nx)) };
     guarded(inst, F, allowed::GET_NOMINALS, |inst| {
@@ -569,7 +546,6 @@ fn fmi2SetRealInputDerivatives(
     _order: *const fmi2Integer,
     _value: *const fmi2Real,
 ) -> fmi2Status {
-    const F: &str = "fmi2SetRealInputDerivatives";
     // SAFETY: `c` is NULL or a live instance of M.
     let inst = unsafe { instance::<M>(c) };
     guarded(inst, F, allowed::INPUT_DERIVATIVES, |inst| {
@@ -584,7 +560,6 @@ fn fmi2GetRealOutputDerivatives(
     _order: *const fmi2Integer,
     _value: *mut fmi2Real,
 ) -> fmi2Status {
-    const F: &str = "fmi2GetRealOutputDerivatives";
     // SAFETY: `c` is NULL or a live instance of M.
     let inst = unsafe { instance::<M>(c) };
     guarded(inst, F, allowed::OUTPUT_DERIVATIVES, |inst| {
@@ -598,7 +573,6 @@ fn fmi2DoStep(
     communication_step_size: fmi2Real,
     _no_set_fmu_state_prior_to_current_point: fmi2Boolean,
 ) -> fmi2Status {
-    const F: &str = "fmi2DoStep";
     // SAFETY: `c` is NULL or a live instance of M.
     let inst = unsafe { instance::<M>(c) };
     guarded(inst, F, allowed::DO_STEP, |inst| {
@@ -608,7 +582,6 @@ fn fmi2DoStep(
 }
 
 fn fmi2CancelStep(c: fmi2Component) -> fmi2Status {
-    const F: &str = "fmi2CancelStep";
     // SAFETY: `c` is NULL or a live instance of M.
     let inst = unsafe { instance::<M>(c) };
     guarded(inst, F, allowed::CANCEL_STEP, |inst| {
@@ -617,14 +590,12 @@ fn fmi2CancelStep(c: fmi2Component) -> fmi2Status {
 }
 
 fn fmi2GetStatus(c: fmi2Component, kind: fmi2StatusKind, value: *mut fmi2Status) -> fmi2Status {
-    const F: &str = "fmi2GetStatus";
     // SAFETY: `c` is NULL or a live instance of M; `value` is NULL or writable.
     let (inst, value) = unsafe { (instance::<M>(c), value.as_mut()) };
     guarded(inst, F, allowed::GET_STATUS, |inst| get_status(inst, F, kind, value, None))
 }
 
 fn fmi2GetRealStatus(c: fmi2Component, kind: fmi2StatusKind, value: *mut fmi2Real) -> fmi2Status {
-    const F: &str = "fmi2GetRealStatus";
     // SAFETY: `c` is NULL or a live instance of M; `value` is NULL or writable.
     let (inst, value) = unsafe { (instance::<M>(c), value.as_mut()) };
     guarded(inst, F, allowed::GET_STATUS, |inst| {
@@ -638,7 +609,6 @@ fn fmi2GetIntegerStatus(
     kind: fmi2StatusKind,
     value: *mut fmi2Integer,
 ) -> fmi2Status {
-    const F: &str = "fmi2GetIntegerStatus";
     // SAFETY: `c` is NULL or a live instance of M; `value` is NULL or writable.
     let (inst, value) = unsafe { (instance::<M>(c), value.as_mut()) };
     guarded(inst, F, allowed::GET_STATUS, |inst| get_status(inst, F, kind, value, None))
@@ -649,7 +619,6 @@ fn fmi2GetBooleanStatus(
     kind: fmi2StatusKind,
     value: *mut fmi2Boolean,
 ) -> fmi2Status {
-    const F: &str = "fmi2GetBooleanStatus";
     // SAFETY: `c` is NULL or a live instance of M; `value` is NULL or writable.
     let (inst, value) = unsafe { (instance::<M>(c), value.as_mut()) };
     guarded(inst, F, allowed::GET_STATUS, |inst| {
@@ -663,7 +632,6 @@ fn fmi2GetStringStatus(
     kind: fmi2StatusKind,
     value: *mut fmi2String,
 ) -> fmi2Status {
-    const F: &str = "fmi2GetStringStatus";
     // SAFETY: `c` is NULL or a live instance of M; `value` is NULL or writable.
     let (inst, value) = unsafe { (instance::<M>(c), value.as_mut()) };
     guarded(inst, F, allowed::GET_STATUS, |inst| get_status(inst, F, kind, value, None))

@@ -36,7 +36,12 @@ macro_rules! fmi3_functions {
             use super::*;
             $(
                 $(#[$meta])*
-                pub unsafe extern "C" fn $name<M: Model>($($arg: $ty),*) -> $ret $body
+                pub unsafe extern "C" fn $name<M: Model>($($arg: $ty),*) -> $ret {
+                    // The function's name, for its messages: from the list, never retyped.
+                    #[allow(dead_code)]
+                    const F: &str = stringify!($name);
+                    $body
+                }
             )*
         }
 
@@ -80,7 +85,52 @@ macro_rules! fmi3_functions {
     };
 }
 
-fmi3_functions! { $
+/// The list with the getters and setters of the types no variable has (an
+/// empty call succeeds, any value reference is an error) written one line
+/// each: name, values pointer, allowed states, type.
+macro_rules! fmi3_list {
+    ($d:tt
+        absent { $( $absent:ident($values:ty) $mask:ident $type_name:literal; )* }
+        $($list:tt)*
+    ) => {
+        fmi3_functions! { $d
+            $($list)*
+            $(
+                fn $absent(
+                    c: fmi3Instance,
+                    vr: *const fmi3ValueReference,
+                    n_vr: usize,
+                    _values: $values,
+                    _n_values: usize,
+                ) -> fmi3Status {
+                    // SAFETY: the arguments are the host's, passed on unchanged.
+                    unsafe { absent::<M>(c, F, allowed::$mask, $type_name, vr, n_vr) }
+                }
+            )*
+        }
+    };
+}
+
+fmi3_list! { $
+
+absent {
+    fmi3GetFloat32(*mut fmi3Float32) GET "Float32";
+    fmi3SetFloat32(*const fmi3Float32) SET "Float32";
+    fmi3GetInt8(*mut fmi3Int8) GET "Int8";
+    fmi3SetInt8(*const fmi3Int8) SET_DISCRETE "Int8";
+    fmi3GetUInt8(*mut fmi3UInt8) GET "UInt8";
+    fmi3SetUInt8(*const fmi3UInt8) SET_DISCRETE "UInt8";
+    fmi3GetInt16(*mut fmi3Int16) GET "Int16";
+    fmi3SetInt16(*const fmi3Int16) SET_DISCRETE "Int16";
+    fmi3GetUInt16(*mut fmi3UInt16) GET "UInt16";
+    fmi3SetUInt16(*const fmi3UInt16) SET_DISCRETE "UInt16";
+    fmi3GetUInt32(*mut fmi3UInt32) GET "UInt32";
+    fmi3SetUInt32(*const fmi3UInt32) SET_DISCRETE "UInt32";
+    fmi3GetUInt64(*mut fmi3UInt64) GET "UInt64";
+    fmi3SetUInt64(*const fmi3UInt64) SET_DISCRETE "UInt64";
+    fmi3GetString(*mut fmi3String) GET "String";
+    fmi3SetString(*const fmi3String) SET_DISCRETE "String";
+}
 
 // Inquire version numbers and set debug logging.
 
@@ -94,7 +144,6 @@ fn fmi3SetDebugLogging(
     n_categories: usize,
     categories: *const fmi3String,
 ) -> fmi3Status {
-    const F: &str = "fmi3SetDebugLogging";
     // SAFETY: `c` is NULL or a live instance of M; `categories` holds `n_categories` strings.
     let (inst, pointers) = unsafe { (instance::<M>(c), slice(categories, n_categories)) };
     guarded(inst, F, allowed::SET_DEBUG_LOGGING, |inst| {
@@ -216,7 +265,6 @@ fn fmi3EnterInitializationMode(
     stop_time_defined: fmi3Boolean,
     stop_time: fmi3Float64,
 ) -> fmi3Status {
-    const F: &str = "fmi3EnterInitializationMode";
     let experiment = Experiment {
         tolerance: tolerance_defined.then_some(tolerance),
         start_time,
@@ -233,14 +281,12 @@ fn fmi3EnterInitializationMode(
 }
 
 fn fmi3ExitInitializationMode(c: fmi3Instance) -> fmi3Status {
-    const F: &str = "fmi3ExitInitializationMode";
     // SAFETY: `c` is NULL or a live instance of M.
     let inst = unsafe { instance::<M>(c) };
     guarded(inst, F, allowed::EXIT_INITIALIZATION, |inst| Ok(inst.exit_initialization(F)))
 }
 
 fn fmi3EnterEventMode(c: fmi3Instance) -> fmi3Status {
-    const F: &str = "fmi3EnterEventMode";
     // SAFETY: `c` is NULL or a live instance of M.
     let inst = unsafe { instance::<M>(c) };
     guarded(inst, F, allowed::ENTER_EVENT_MODE, |inst| {
@@ -272,7 +318,6 @@ fn fmi3GetFloat64(
     values: *mut fmi3Float64,
     n_values: usize,
 ) -> fmi3Status {
-    const F: &str = "fmi3GetFloat64";
     // SAFETY: `c` is NULL or a live instance of M; the arrays hold `n_vr` and `n_values` elements.
     let (inst, vrs, out) = unsafe { (instance::<M>(c), slice(vr, n_vr), slice_mut(values, n_values)) };
     guarded(inst, F, allowed::GET, |inst| {
@@ -289,7 +334,6 @@ fn fmi3SetFloat64(
     values: *const fmi3Float64,
     n_values: usize,
 ) -> fmi3Status {
-    const F: &str = "fmi3SetFloat64";
     // SAFETY: `c` is NULL or a live instance of M; the arrays hold `n_vr` and `n_values` elements.
     let (inst, vrs, values) = unsafe { (instance::<M>(c), slice(vr, n_vr), slice(values, n_values)) };
     guarded(inst, F, allowed::SET, |inst| {
@@ -306,7 +350,6 @@ fn fmi3GetInt32(
     values: *mut fmi3Int32,
     n_values: usize,
 ) -> fmi3Status {
-    const F: &str = "fmi3GetInt32";
     // SAFETY: `c` is NULL or a live instance of M; the arrays hold `n_vr` and `n_values` elements.
     let (inst, vrs, out) = unsafe { (instance::<M>(c), slice(vr, n_vr), slice_mut(values, n_values)) };
     guarded(inst, F, allowed::GET, |inst| {
@@ -323,7 +366,6 @@ fn fmi3SetInt32(
     values: *const fmi3Int32,
     n_values: usize,
 ) -> fmi3Status {
-    const F: &str = "fmi3SetInt32";
     // SAFETY: `c` is NULL or a live instance of M; the arrays hold `n_vr` and `n_values` elements.
     let (inst, vrs, values) = unsafe { (instance::<M>(c), slice(vr, n_vr), slice(values, n_values)) };
     guarded(inst, F, allowed::SET_DISCRETE, |inst| {
@@ -341,7 +383,6 @@ fn fmi3GetInt64(
     values: *mut fmi3Int64,
     n_values: usize,
 ) -> fmi3Status {
-    const F: &str = "fmi3GetInt64";
     // SAFETY: `c` is NULL or a live instance of M; the arrays hold `n_vr` and `n_values` elements.
     let (inst, vrs, out) = unsafe { (instance::<M>(c), slice(vr, n_vr), slice_mut(values, n_values)) };
     guarded(inst, F, allowed::GET, |inst| {
@@ -359,7 +400,6 @@ fn fmi3SetInt64(
     values: *const fmi3Int64,
     n_values: usize,
 ) -> fmi3Status {
-    const F: &str = "fmi3SetInt64";
     // SAFETY: `c` is NULL or a live instance of M; the arrays hold `n_vr` and `n_values` elements.
     let (inst, vrs, values) = unsafe { (instance::<M>(c), slice(vr, n_vr), slice(values, n_values)) };
     guarded(inst, F, allowed::SET_DISCRETE, |inst| {
@@ -376,7 +416,6 @@ fn fmi3GetBoolean(
     values: *mut fmi3Boolean,
     n_values: usize,
 ) -> fmi3Status {
-    const F: &str = "fmi3GetBoolean";
     // SAFETY: `c` is NULL or a live instance of M; the arrays hold `n_vr` and `n_values` elements.
     let (inst, vrs, out) = unsafe { (instance::<M>(c), slice(vr, n_vr), slice_mut(values, n_values)) };
     guarded(inst, F, allowed::GET, |inst| {
@@ -393,7 +432,6 @@ fn fmi3SetBoolean(
     values: *const fmi3Boolean,
     n_values: usize,
 ) -> fmi3Status {
-    const F: &str = "fmi3SetBoolean";
     // SAFETY: `c` is NULL or a live instance of M; the arrays hold `n_vr` and `n_values` elements.
     let (inst, vrs, values) =
         unsafe { (instance::<M>(c), slice(vr, n_vr), boolean_values(values, n_values)) };
@@ -404,183 +442,8 @@ fn fmi3SetBoolean(
     })
 }
 
-// The types no variable has: nvr = 0 is fine, any value reference an error.
-
-fn fmi3GetFloat32(
-    c: fmi3Instance,
-    vr: *const fmi3ValueReference,
-    n_vr: usize,
-    _values: *mut fmi3Float32,
-    _n_values: usize,
-) -> fmi3Status {
-    // SAFETY: the arguments are the host's, passed on unchanged.
-    unsafe { absent::<M>(c, "fmi3GetFloat32", allowed::GET, "Float32", vr, n_vr) }
-}
-
-fn fmi3SetFloat32(
-    c: fmi3Instance,
-    vr: *const fmi3ValueReference,
-    n_vr: usize,
-    _values: *const fmi3Float32,
-    _n_values: usize,
-) -> fmi3Status {
-    // SAFETY: the arguments are the host's, passed on unchanged.
-    unsafe { absent::<M>(c, "fmi3SetFloat32", allowed::SET, "Float32", vr, n_vr) }
-}
-
-fn fmi3GetInt8(
-    c: fmi3Instance,
-    vr: *const fmi3ValueReference,
-    n_vr: usize,
-    _values: *mut fmi3Int8,
-    _n_values: usize,
-) -> fmi3Status {
-    // SAFETY: the arguments are the host's, passed on unchanged.
-    unsafe { absent::<M>(c, "fmi3GetInt8", allowed::GET, "Int8", vr, n_vr) }
-}
-
-fn fmi3SetInt8(
-    c: fmi3Instance,
-    vr: *const fmi3ValueReference,
-    n_vr: usize,
-    _values: *const fmi3Int8,
-    _n_values: usize,
-) -> fmi3Status {
-    // SAFETY: the arguments are the host's, passed on unchanged.
-    unsafe { absent::<M>(c, "fmi3SetInt8", allowed::SET_DISCRETE, "Int8", vr, n_vr) }
-}
-
-fn fmi3GetUInt8(
-    c: fmi3Instance,
-    vr: *const fmi3ValueReference,
-    n_vr: usize,
-    _values: *mut fmi3UInt8,
-    _n_values: usize,
-) -> fmi3Status {
-    // SAFETY: the arguments are the host's, passed on unchanged.
-    unsafe { absent::<M>(c, "fmi3GetUInt8", allowed::GET, "UInt8", vr, n_vr) }
-}
-
-fn fmi3SetUInt8(
-    c: fmi3Instance,
-    vr: *const fmi3ValueReference,
-    n_vr: usize,
-    _values: *const fmi3UInt8,
-    _n_values: usize,
-) -> fmi3Status {
-    // SAFETY: the arguments are the host's, passed on unchanged.
-    unsafe { absent::<M>(c, "fmi3SetUInt8", allowed::SET_DISCRETE, "UInt8", vr, n_vr) }
-}
-
-fn fmi3GetInt16(
-    c: fmi3Instance,
-    vr: *const fmi3ValueReference,
-    n_vr: usize,
-    _values: *mut fmi3Int16,
-    _n_values: usize,
-) -> fmi3Status {
-    // SAFETY: the arguments are the host's, passed on unchanged.
-    unsafe { absent::<M>(c, "fmi3GetInt16", allowed::GET, "Int16", vr, n_vr) }
-}
-
-fn fmi3SetInt16(
-    c: fmi3Instance,
-    vr: *const fmi3ValueReference,
-    n_vr: usize,
-    _values: *const fmi3Int16,
-    _n_values: usize,
-) -> fmi3Status {
-    // SAFETY: the arguments are the host's, passed on unchanged.
-    unsafe { absent::<M>(c, "fmi3SetInt16", allowed::SET_DISCRETE, "Int16", vr, n_vr) }
-}
-
-fn fmi3GetUInt16(
-    c: fmi3Instance,
-    vr: *const fmi3ValueReference,
-    n_vr: usize,
-    _values: *mut fmi3UInt16,
-    _n_values: usize,
-) -> fmi3Status {
-    // SAFETY: the arguments are the host's, passed on unchanged.
-    unsafe { absent::<M>(c, "fmi3GetUInt16", allowed::GET, "UInt16", vr, n_vr) }
-}
-
-fn fmi3SetUInt16(
-    c: fmi3Instance,
-    vr: *const fmi3ValueReference,
-    n_vr: usize,
-    _values: *const fmi3UInt16,
-    _n_values: usize,
-) -> fmi3Status {
-    // SAFETY: the arguments are the host's, passed on unchanged.
-    unsafe { absent::<M>(c, "fmi3SetUInt16", allowed::SET_DISCRETE, "UInt16", vr, n_vr) }
-}
-
-fn fmi3GetUInt32(
-    c: fmi3Instance,
-    vr: *const fmi3ValueReference,
-    n_vr: usize,
-    _values: *mut fmi3UInt32,
-    _n_values: usize,
-) -> fmi3Status {
-    // SAFETY: the arguments are the host's, passed on unchanged.
-    unsafe { absent::<M>(c, "fmi3GetUInt32", allowed::GET, "UInt32", vr, n_vr) }
-}
-
-fn fmi3SetUInt32(
-    c: fmi3Instance,
-    vr: *const fmi3ValueReference,
-    n_vr: usize,
-    _values: *const fmi3UInt32,
-    _n_values: usize,
-) -> fmi3Status {
-    // SAFETY: the arguments are the host's, passed on unchanged.
-    unsafe { absent::<M>(c, "fmi3SetUInt32", allowed::SET_DISCRETE, "UInt32", vr, n_vr) }
-}
-
-fn fmi3GetUInt64(
-    c: fmi3Instance,
-    vr: *const fmi3ValueReference,
-    n_vr: usize,
-    _values: *mut fmi3UInt64,
-    _n_values: usize,
-) -> fmi3Status {
-    // SAFETY: the arguments are the host's, passed on unchanged.
-    unsafe { absent::<M>(c, "fmi3GetUInt64", allowed::GET, "UInt64", vr, n_vr) }
-}
-
-fn fmi3SetUInt64(
-    c: fmi3Instance,
-    vr: *const fmi3ValueReference,
-    n_vr: usize,
-    _values: *const fmi3UInt64,
-    _n_values: usize,
-) -> fmi3Status {
-    // SAFETY: the arguments are the host's, passed on unchanged.
-    unsafe { absent::<M>(c, "fmi3SetUInt64", allowed::SET_DISCRETE, "UInt64", vr, n_vr) }
-}
-
-fn fmi3GetString(
-    c: fmi3Instance,
-    vr: *const fmi3ValueReference,
-    n_vr: usize,
-    _values: *mut fmi3String,
-    _n_values: usize,
-) -> fmi3Status {
-    // SAFETY: the arguments are the host's, passed on unchanged.
-    unsafe { absent::<M>(c, "fmi3GetString", allowed::GET, "String", vr, n_vr) }
-}
-
-fn fmi3SetString(
-    c: fmi3Instance,
-    vr: *const fmi3ValueReference,
-    n_vr: usize,
-    _values: *const fmi3String,
-    _n_values: usize,
-) -> fmi3Status {
-    // SAFETY: the arguments are the host's, passed on unchanged.
-    unsafe { absent::<M>(c, "fmi3SetString", allowed::SET_DISCRETE, "String", vr, n_vr) }
-}
+// The types no variable has (the others are in the `absent` list above): nvr = 0 is fine, any
+// value reference an error.
 
 fn fmi3GetBinary(
     c: fmi3Instance,
@@ -591,7 +454,7 @@ fn fmi3GetBinary(
     _n_values: usize,
 ) -> fmi3Status {
     // SAFETY: the arguments are the host's, passed on unchanged.
-    unsafe { absent::<M>(c, "fmi3GetBinary", allowed::GET, "Binary", vr, n_vr) }
+    unsafe { absent::<M>(c, F, allowed::GET, "Binary", vr, n_vr) }
 }
 
 fn fmi3SetBinary(
@@ -603,7 +466,7 @@ fn fmi3SetBinary(
     _n_values: usize,
 ) -> fmi3Status {
     // SAFETY: the arguments are the host's, passed on unchanged.
-    unsafe { absent::<M>(c, "fmi3SetBinary", allowed::SET_DISCRETE, "Binary", vr, n_vr) }
+    unsafe { absent::<M>(c, F, allowed::SET_DISCRETE, "Binary", vr, n_vr) }
 }
 
 fn fmi3GetClock(
@@ -613,7 +476,7 @@ fn fmi3GetClock(
     _values: *mut fmi3Clock,
 ) -> fmi3Status {
     // SAFETY: the arguments are the host's, passed on unchanged.
-    unsafe { absent::<M>(c, "fmi3GetClock", allowed::CLOCKS, "Clock", vr, n_vr) }
+    unsafe { absent::<M>(c, F, allowed::CLOCKS, "Clock", vr, n_vr) }
 }
 
 fn fmi3SetClock(
@@ -623,7 +486,7 @@ fn fmi3SetClock(
     _values: *const fmi3Clock,
 ) -> fmi3Status {
     // SAFETY: the arguments are the host's, passed on unchanged.
-    unsafe { absent::<M>(c, "fmi3SetClock", allowed::CLOCKS, "Clock", vr, n_vr) }
+    unsafe { absent::<M>(c, F, allowed::CLOCKS, "Clock", vr, n_vr) }
 }
 
 // Getting variable dependency information.
@@ -633,7 +496,6 @@ fn fmi3GetNumberOfVariableDependencies(
     _vr: fmi3ValueReference,
     _n_dependencies: *mut usize,
 ) -> fmi3Status {
-    const F: &str = "fmi3GetNumberOfVariableDependencies";
     // SAFETY: `c` is NULL or a live instance of M.
     let inst = unsafe { instance::<M>(c) };
     guarded(inst, F, allowed::VARIABLE_DEPENDENCIES, |inst| {
@@ -650,7 +512,6 @@ fn fmi3GetVariableDependencies(
     _dependency_kinds: *mut fmi3DependencyKind,
     _n_dependencies: usize,
 ) -> fmi3Status {
-    const F: &str = "fmi3GetVariableDependencies";
     // SAFETY: `c` is NULL or a live instance of M.
     let inst = unsafe { instance::<M>(c) };
     guarded(inst, F, allowed::VARIABLE_DEPENDENCIES, |inst| {
@@ -661,7 +522,6 @@ fn fmi3GetVariableDependencies(
 // Getting and setting the internal FMU state.
 
 fn fmi3GetFMUState(c: fmi3Instance, state: *mut fmi3FMUState) -> fmi3Status {
-    const F: &str = "fmi3GetFMUState";
     // SAFETY: `c` is NULL or a live instance of M; `state` is NULL or writable.
     let (inst, slot) = unsafe { (instance::<M>(c), state.as_mut()) };
     guarded(inst, F, allowed::FMU_STATE, |inst| {
@@ -672,7 +532,6 @@ fn fmi3GetFMUState(c: fmi3Instance, state: *mut fmi3FMUState) -> fmi3Status {
 }
 
 fn fmi3SetFMUState(c: fmi3Instance, state: fmi3FMUState) -> fmi3Status {
-    const F: &str = "fmi3SetFMUState";
     // SAFETY: `c` is NULL or a live instance of M.
     let inst = unsafe { instance::<M>(c) };
     guarded(inst, F, allowed::FMU_STATE, |inst| {
@@ -682,7 +541,6 @@ fn fmi3SetFMUState(c: fmi3Instance, state: fmi3FMUState) -> fmi3Status {
 }
 
 fn fmi3FreeFMUState(c: fmi3Instance, state: *mut fmi3FMUState) -> fmi3Status {
-    const F: &str = "fmi3FreeFMUState";
     // SAFETY: `c` is NULL or a live instance of M; `state` is NULL or writable.
     let (inst, slot) = unsafe { (instance::<M>(c), state.as_mut()) };
     guarded(inst, F, allowed::FMU_STATE, |inst| {
@@ -700,7 +558,6 @@ fn fmi3SerializedFMUStateSize(
     state: fmi3FMUState,
     size: *mut usize,
 ) -> fmi3Status {
-    const F: &str = "fmi3SerializedFMUStateSize";
     // SAFETY: `c` is NULL or a live instance of M; `size` is NULL or writable.
     let (inst, size) = unsafe { (instance::<M>(c), size.as_mut()) };
     guarded(inst, F, allowed::FMU_STATE, |inst| {
@@ -717,7 +574,6 @@ fn fmi3SerializeFMUState(
     buffer: *mut fmi3Byte,
     size: usize,
 ) -> fmi3Status {
-    const F: &str = "fmi3SerializeFMUState";
     // SAFETY: `c` is NULL or a live instance of M; `buffer` holds `size` bytes.
     let (inst, out) = unsafe { (instance::<M>(c), slice_mut(buffer, size)) };
     guarded(inst, F, allowed::FMU_STATE, |inst| {
@@ -733,7 +589,6 @@ fn fmi3DeserializeFMUState(
     size: usize,
     state: *mut fmi3FMUState,
 ) -> fmi3Status {
-    const F: &str = "fmi3DeserializeFMUState";
     // SAFETY: `c` is NULL or a live instance of M; `buffer` holds `size` bytes;
     // `state` is NULL or writable.
     let (inst, bytes, slot) = unsafe { (instance::<M>(c), slice(buffer, size), state.as_mut()) };
@@ -758,7 +613,6 @@ fn fmi3GetDirectionalDerivative(
     sensitivity: *mut fmi3Float64,
     n_sensitivity: usize,
 ) -> fmi3Status {
-    const F: &str = "fmi3GetDirectionalDerivative";
     // SAFETY: `c` is NULL or a live instance of M; each array holds the number
     // of elements given with it.
     let (inst, unknowns, knowns, seed, out) = unsafe {
@@ -792,7 +646,6 @@ fn fmi3GetAdjointDerivative(
     sensitivity: *mut fmi3Float64,
     n_sensitivity: usize,
 ) -> fmi3Status {
-    const F: &str = "fmi3GetAdjointDerivative";
     // SAFETY: `c` is NULL or a live instance of M; each array holds the number
     // of elements given with it.
     let (inst, unknowns, knowns, seed, out) = unsafe {
@@ -818,7 +671,6 @@ fn fmi3GetAdjointDerivative(
 // Entering and exiting the Configuration or Reconfiguration Mode.
 
 fn fmi3EnterConfigurationMode(c: fmi3Instance) -> fmi3Status {
-    const F: &str = "fmi3EnterConfigurationMode";
     // SAFETY: `c` is NULL or a live instance of M.
     let inst = unsafe { instance::<M>(c) };
     guarded(inst, F, allowed::ENTER_CONFIGURATION_MODE, |inst| {
@@ -844,7 +696,7 @@ fn fmi3GetIntervalDecimal(
     _qualifiers: *mut fmi3IntervalQualifier,
 ) -> fmi3Status {
     // SAFETY: the arguments are the host's, passed on unchanged.
-    unsafe { absent::<M>(c, "fmi3GetIntervalDecimal", allowed::CLOCKS, "Clock", vr, n_vr) }
+    unsafe { absent::<M>(c, F, allowed::CLOCKS, "Clock", vr, n_vr) }
 }
 
 fn fmi3GetIntervalFraction(
@@ -856,7 +708,7 @@ fn fmi3GetIntervalFraction(
     _qualifiers: *mut fmi3IntervalQualifier,
 ) -> fmi3Status {
     // SAFETY: the arguments are the host's, passed on unchanged.
-    unsafe { absent::<M>(c, "fmi3GetIntervalFraction", allowed::CLOCKS, "Clock", vr, n_vr) }
+    unsafe { absent::<M>(c, F, allowed::CLOCKS, "Clock", vr, n_vr) }
 }
 
 fn fmi3GetShiftDecimal(
@@ -866,7 +718,7 @@ fn fmi3GetShiftDecimal(
     _shifts: *mut fmi3Float64,
 ) -> fmi3Status {
     // SAFETY: the arguments are the host's, passed on unchanged.
-    unsafe { absent::<M>(c, "fmi3GetShiftDecimal", allowed::CLOCKS, "Clock", vr, n_vr) }
+    unsafe { absent::<M>(c, F, allowed::CLOCKS, "Clock", vr, n_vr) }
 }
 
 fn fmi3GetShiftFraction(
@@ -877,7 +729,7 @@ fn fmi3GetShiftFraction(
     _resolutions: *mut fmi3UInt64,
 ) -> fmi3Status {
     // SAFETY: the arguments are the host's, passed on unchanged.
-    unsafe { absent::<M>(c, "fmi3GetShiftFraction", allowed::CLOCKS, "Clock", vr, n_vr) }
+    unsafe { absent::<M>(c, F, allowed::CLOCKS, "Clock", vr, n_vr) }
 }
 
 fn fmi3SetIntervalDecimal(
@@ -887,7 +739,7 @@ fn fmi3SetIntervalDecimal(
     _intervals: *const fmi3Float64,
 ) -> fmi3Status {
     // SAFETY: the arguments are the host's, passed on unchanged.
-    unsafe { absent::<M>(c, "fmi3SetIntervalDecimal", allowed::CLOCKS, "Clock", vr, n_vr) }
+    unsafe { absent::<M>(c, F, allowed::CLOCKS, "Clock", vr, n_vr) }
 }
 
 fn fmi3SetIntervalFraction(
@@ -898,7 +750,7 @@ fn fmi3SetIntervalFraction(
     _resolutions: *const fmi3UInt64,
 ) -> fmi3Status {
     // SAFETY: the arguments are the host's, passed on unchanged.
-    unsafe { absent::<M>(c, "fmi3SetIntervalFraction", allowed::CLOCKS, "Clock", vr, n_vr) }
+    unsafe { absent::<M>(c, F, allowed::CLOCKS, "Clock", vr, n_vr) }
 }
 
 fn fmi3SetShiftDecimal(
@@ -908,7 +760,7 @@ fn fmi3SetShiftDecimal(
     _shifts: *const fmi3Float64,
 ) -> fmi3Status {
     // SAFETY: the arguments are the host's, passed on unchanged.
-    unsafe { absent::<M>(c, "fmi3SetShiftDecimal", allowed::CLOCKS, "Clock", vr, n_vr) }
+    unsafe { absent::<M>(c, F, allowed::CLOCKS, "Clock", vr, n_vr) }
 }
 
 fn fmi3SetShiftFraction(
@@ -919,11 +771,10 @@ fn fmi3SetShiftFraction(
     _resolutions: *const fmi3UInt64,
 ) -> fmi3Status {
     // SAFETY: the arguments are the host's, passed on unchanged.
-    unsafe { absent::<M>(c, "fmi3SetShiftFraction", allowed::CLOCKS, "Clock", vr, n_vr) }
+    unsafe { absent::<M>(c, F, allowed::CLOCKS, "Clock", vr, n_vr) }
 }
 
 fn fmi3EvaluateDiscreteStates(c: fmi3Instance) -> fmi3Status {
-    const F: &str = "fmi3EvaluateDiscreteStates";
     // SAFETY: `c` is NULL or a live instance of M.
     let inst = unsafe { instance::<M>(c) };
     guarded(inst, F, allowed::EVALUATE_DISCRETE_STATES, |inst| {
@@ -940,7 +791,6 @@ fn fmi3UpdateDiscreteStates(
     next_event_time_defined: *mut fmi3Boolean,
     next_event_time: *mut fmi3Float64,
 ) -> fmi3Status {
-    const F: &str = "fmi3UpdateDiscreteStates";
     // SAFETY: `c` is NULL or a live instance of M; the flags are NULL or writable.
     let (inst, need_update, terminate, nominals, values, time_defined, time) = unsafe {
         (
@@ -975,7 +825,6 @@ fn fmi3UpdateDiscreteStates(
 // Model Exchange.
 
 fn fmi3EnterContinuousTimeMode(c: fmi3Instance) -> fmi3Status {
-    const F: &str = "fmi3EnterContinuousTimeMode";
     // SAFETY: `c` is NULL or a live instance of M.
     let inst = unsafe { instance::<M>(c) };
     guarded(inst, F, allowed::ENTER_CONTINUOUS_TIME_MODE, |inst| {
@@ -990,7 +839,6 @@ fn fmi3CompletedIntegratorStep(
     enter_event_mode: *mut fmi3Boolean,
     terminate_simulation: *mut fmi3Boolean,
 ) -> fmi3Status {
-    const F: &str = "fmi3CompletedIntegratorStep";
     // SAFETY: `c` is NULL or a live instance of M; the flags are NULL or writable.
     let (inst, enter, terminate) =
         unsafe { (instance::<M>(c), enter_event_mode.as_mut(), terminate_simulation.as_mut()) };
@@ -1005,7 +853,6 @@ fn fmi3CompletedIntegratorStep(
 }
 
 fn fmi3SetTime(c: fmi3Instance, time: fmi3Float64) -> fmi3Status {
-    const F: &str = "fmi3SetTime";
     // SAFETY: `c` is NULL or a live instance of M.
     let inst = unsafe { instance::<M>(c) };
     guarded(inst, F, allowed::SET_TIME, |inst| {
@@ -1015,7 +862,6 @@ fn fmi3SetTime(c: fmi3Instance, time: fmi3Float64) -> fmi3Status {
 }
 
 fn fmi3SetContinuousStates(c: fmi3Instance, x: *const fmi3Float64, nx: usize) -> fmi3Status {
-    const F: &str = "fmi3SetContinuousStates";
     // SAFETY: `c` is NULL or a live instance of M; `x` holds `nx` elements.
     let (inst, x) = unsafe { (instance::<M>(c), slice(x, nx)) };
     guarded(inst, F, allowed::SET_CONTINUOUS_STATES, |inst| {
@@ -1030,7 +876,6 @@ fn fmi3GetContinuousStateDerivatives(
     derivatives: *mut fmi3Float64,
     nx: usize,
 ) -> fmi3Status {
-    const F: &str = "fmi3GetContinuousStateDerivatives";
     // SAFETY: `c` is NULL or a live instance of M; `derivatives` holds `nx` elements.
     let (inst, out) = unsafe { (instance::<M>(c), slice_mut(derivatives, nx)) };
     guarded(inst, F, allowed::GET_CONTINUOUS_STATES, |inst| {
@@ -1045,7 +890,6 @@ fn fmi3GetEventIndicators(
     _event_indicators: *mut fmi3Float64,
     ni: usize,
 ) -> fmi3Status {
-    const F: &str = "fmi3GetEventIndicators";
     // SAFETY: `c` is NULL or a live instance of M.
     let inst = unsafe { instance::<M>(c) };
     guarded(inst, F, allowed::GET_CONTINUOUS_STATES, |inst| {
@@ -1055,7 +899,6 @@ fn fmi3GetEventIndicators(
 }
 
 fn fmi3GetContinuousStates(c: fmi3Instance, x: *mut fmi3Float64, nx: usize) -> fmi3Status {
-    const F: &str = "fmi3GetContinuousStates";
     // SAFETY: `c` is NULL or a live instance of M; `x` holds `nx` elements.
     let (inst, out) = unsafe { (instance::<M>(c), slice_mut(x, nx)) };
     guarded(inst, F, allowed::GET_CONTINUOUS_STATES, |inst| {
@@ -1070,7 +913,6 @@ fn fmi3GetNominalsOfContinuousStates(
     nominals: *mut fmi3Float64,
     nx: usize,
 ) -> fmi3Status {
-    const F: &str = "fmi3GetNominalsOfContinuousStates";
     // SAFETY: `c` is NULL or a live instance of M; `nominals` holds `nx` elements.
     let (inst, out) = unsafe { (instance::<M>(c), slice_mut(nominals, nx)) };
     guarded(inst, F, allowed::GET_CONTINUOUS_STATES, |inst| {
@@ -1081,7 +923,6 @@ fn fmi3GetNominalsOfContinuousStates(
 }
 
 fn fmi3GetNumberOfEventIndicators(c: fmi3Instance, n: *mut usize) -> fmi3Status {
-    const F: &str = "fmi3GetNumberOfEventIndicators";
     // SAFETY: `c` is NULL or a live instance of M; `n` is NULL or writable.
     let (inst, n) = unsafe { (instance::<M>(c), n.as_mut()) };
     guarded(inst, F, allowed::GET_NUMBER_OF, |inst| {
@@ -1092,7 +933,6 @@ fn fmi3GetNumberOfEventIndicators(c: fmi3Instance, n: *mut usize) -> fmi3Status 
 }
 
 fn fmi3GetNumberOfContinuousStates(c: fmi3Instance, n: *mut usize) -> fmi3Status {
-    const F: &str = "fmi3GetNumberOfContinuousStates";
     // SAFETY: `c` is NULL or a live instance of M; `n` is NULL or writable.
     let (inst, n) = unsafe { (instance::<M>(c), n.as_mut()) };
     guarded(inst, F, allowed::GET_NUMBER_OF, |inst| {
@@ -1105,7 +945,6 @@ fn fmi3GetNumberOfContinuousStates(c: fmi3Instance, n: *mut usize) -> fmi3Status
 // Co-Simulation.
 
 fn fmi3EnterStepMode(c: fmi3Instance) -> fmi3Status {
-    const F: &str = "fmi3EnterStepMode";
     // SAFETY: `c` is NULL or a live instance of M.
     let inst = unsafe { instance::<M>(c) };
     guarded(inst, F, allowed::ENTER_STEP_MODE, |inst| {
@@ -1122,7 +961,6 @@ fn fmi3GetOutputDerivatives(
     _values: *mut fmi3Float64,
     _n_values: usize,
 ) -> fmi3Status {
-    const F: &str = "fmi3GetOutputDerivatives";
     // SAFETY: `c` is NULL or a live instance of M.
     let inst = unsafe { instance::<M>(c) };
     guarded(inst, F, allowed::GET_OUTPUT_DERIVATIVES, |inst| {
@@ -1141,7 +979,6 @@ fn fmi3DoStep(
     early_return: *mut fmi3Boolean,
     last_successful_time: *mut fmi3Float64,
 ) -> fmi3Status {
-    const F: &str = "fmi3DoStep";
     // SAFETY: `c` is NULL or a live instance of M; the out arguments are NULL or writable.
     let (inst, event, terminate, early, last) = unsafe {
         (
