@@ -12,6 +12,9 @@ use std::collections::HashMap;
 
 use serde::Deserialize;
 
+/// A variable's causality, parsed once when the FMU is loaded (the enum of the FMUs' own tables).
+pub use ::model_description::Causality;
+
 use crate::Error;
 
 /// The FMI 2.0 type of a variable.
@@ -37,50 +40,6 @@ impl VarType {
 }
 
 impl std::fmt::Display for VarType {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.write_str(self.name())
-    }
-}
-
-/// A variable's causality (FMI 2.0, 2.2.7), parsed once when the FMU is loaded.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub enum Causality {
-    Parameter,
-    CalculatedParameter,
-    Input,
-    Output,
-    Local,
-    Independent,
-}
-
-impl Causality {
-    pub const ALL: [Causality; 6] = [
-        Causality::Parameter,
-        Causality::CalculatedParameter,
-        Causality::Input,
-        Causality::Output,
-        Causality::Local,
-        Causality::Independent,
-    ];
-
-    /// Its name in a modelDescription.xml.
-    pub fn name(self) -> &'static str {
-        match self {
-            Causality::Parameter => "parameter",
-            Causality::CalculatedParameter => "calculatedParameter",
-            Causality::Input => "input",
-            Causality::Output => "output",
-            Causality::Local => "local",
-            Causality::Independent => "independent",
-        }
-    }
-
-    pub fn parse(name: &str) -> Option<Causality> {
-        Causality::ALL.into_iter().find(|c| c.name() == name)
-    }
-}
-
-impl std::fmt::Display for Causality {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         f.write_str(self.name())
     }

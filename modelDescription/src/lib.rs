@@ -35,6 +35,40 @@ pub enum Causality {
     Independent,
 }
 
+impl Causality {
+    pub const ALL: [Causality; 6] = [
+        Causality::Parameter,
+        Causality::CalculatedParameter,
+        Causality::Input,
+        Causality::Output,
+        Causality::Local,
+        Causality::Independent,
+    ];
+
+    /// Its name in a modelDescription.xml.
+    pub fn name(self) -> &'static str {
+        match self {
+            Causality::Parameter => "parameter",
+            Causality::CalculatedParameter => "calculatedParameter",
+            Causality::Input => "input",
+            Causality::Output => "output",
+            Causality::Local => "local",
+            Causality::Independent => "independent",
+        }
+    }
+
+    /// The causality of that name in a modelDescription.xml.
+    pub fn parse(name: &str) -> Option<Causality> {
+        Causality::ALL.into_iter().find(|c| c.name() == name)
+    }
+}
+
+impl std::fmt::Display for Causality {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
 /// FMI 2.0 variability of a variable.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Variability {

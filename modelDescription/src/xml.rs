@@ -301,17 +301,6 @@ struct UnknownXml {
     dependencies: Option<String>,
 }
 
-pub(crate) fn causality_name(c: Causality) -> &'static str {
-    match c {
-        Causality::Parameter => "parameter",
-        Causality::CalculatedParameter => "calculatedParameter",
-        Causality::Input => "input",
-        Causality::Output => "output",
-        Causality::Local => "local",
-        Causality::Independent => "independent",
-    }
-}
-
 pub(crate) fn variability_name(v: Variability) -> &'static str {
     match v {
         Variability::Constant => "constant",
@@ -462,7 +451,7 @@ pub fn model_description_xml(info: &ModelInfo) -> String {
                 name: v.name,
                 value_reference: vr,
                 description: v.description,
-                causality: causality_name(v.causality),
+                causality: v.causality.name(),
                 variability: variability_name(v.variability),
                 initial: v.initial.map(initial_name),
                 real: None,

@@ -15,9 +15,9 @@
 use serde::Serialize;
 
 use crate::xml::{
-    DefaultExperimentXml, ItemXml, LogCategories, UnitDefinitions, causality_name,
-    default_experiment, enum_items, initial_name, log_categories, real_types, unit_definitions,
-    units as units_used, variability_name,
+    DefaultExperimentXml, ItemXml, LogCategories, UnitDefinitions, default_experiment, enum_items,
+    initial_name, log_categories, real_types, unit_definitions, units as units_used,
+    variability_name,
 };
 use crate::{Causality, Kind, ModelInfo, format_real, units};
 
@@ -273,7 +273,7 @@ pub fn model_description_xml(info: &ModelInfo) -> String {
                 name: v.name,
                 value_reference: vr,
                 description: v.description,
-                causality: causality_name(v.causality),
+                causality: v.causality.name(),
                 variability: variability_name(v.variability),
                 initial: v.initial.map(initial_name),
             };
@@ -315,7 +315,7 @@ pub fn model_description_xml(info: &ModelInfo) -> String {
             name: "time",
             value_reference: info.time_value_reference(),
             description: "simulation time",
-            causality: causality_name(Causality::Independent),
+            causality: Causality::Independent.name(),
             variability: "continuous",
             initial: None,
         },
