@@ -8,20 +8,16 @@ check), never from the Rust code or the FMU's own output.
 The FMU is driven through ``fmpy.fmi2.FMU2Slave`` with a logger callback that
 records every message, so tests can assert on what the FMU says.
 
-This module only imports numpy and fmpy at top level so that the subprocess
-runner (used for the error cases) starts quickly.
+This module only imports numpy and fmpy at top level so that a child process
+(used for the error cases) starts quickly.
 """
 
 from __future__ import annotations
 
 import atexit
-import json
 import os
 import shutil
-import subprocess
-import sys
 import tempfile
-import textwrap
 import time
 import zipfile
 from pathlib import Path
@@ -158,7 +154,7 @@ def extracted():
     Other engineers rebuild dist/ while tests run; a private copy keeps one run on one binary.
     """
     if "dir" not in _EXTRACTED and os.environ.get("CONTROLLER_FMU_COPY"):
-        # a child of run_in_subprocess: use the parent's copy (same binary)
+        # a child process (run_in_subprocess, the hostile suite): use the parent's copy (same binary)
         copy = os.environ["CONTROLLER_FMU_COPY"]
         _EXTRACTED["fmu"] = copy
         _EXTRACTED["dir"] = os.path.join(os.path.dirname(copy), "x")
@@ -384,36 +380,16 @@ def failing_init_scenario(set_calls, fix_calls=None) -> dict:
     return out
 
 
-def run_in_subprocess(func_name: str, *args, timeout: float = 60.0) -> dict:
-    """Call ``controller_helpers.<func_name>(*args)`` in a fresh Python and return its result.
+def run_in_subprocess(func_name: str, *args, timeout: float = 60.0):
+    """``controller_helpers.<func_name>(*args)`` in a child process (tests/isolation.py); its result.
 
     A crash (segfault, abort, panic across the FFI) in the FMU then fails the calling test
-    with the child's return code and stderr instead of killing pytest.
+    with the signal or the child's traceback instead of killing pytest.
     """
-    code = textwrap.dedent(
-        f"""
-        import json, sys
-        sys.path.insert(0, {str(TESTS_DIR)!r})
-        import controller_helpers as h
-        args = json.loads(sys.stdin.read())
-        result = getattr(h, {func_name!r})(*args)
-        sys.stdout.write("\\n@@RESULT@@" + json.dumps(result))
-        """
-    )
-    proc = subprocess.run(
-        [sys.executable, "-c", code],
-        input=json.dumps(list(args)),
-        capture_output=True,
-        text=True,
-        timeout=timeout,
-        env={**os.environ, "PYTHONDONTWRITEBYTECODE": "1", "CONTROLLER_FMU_COPY": fmu_copy_path()},
-    )
-    if proc.returncode != 0 or "@@RESULT@@" not in proc.stdout:
-        raise AssertionError(
-            f"child process failed with return code {proc.returncode}\n"
-            f"stdout:\n{proc.stdout}\nstderr:\n{proc.stderr}"
-        )
-    return json.loads(proc.stdout.rsplit("@@RESULT@@", 1)[1])
+    import isolation
+
+    return isolation.in_child(globals()[func_name], *args, env={"CONTROLLER_FMU_COPY": fmu_copy_path()},
+                              timeout=timeout)
 
 
 # --------------------------------------------------------------------------

@@ -12,9 +12,7 @@ import ctypes
 import functools
 import importlib
 import inspect
-import multiprocessing
 import os
-import traceback
 from ctypes import POINTER, byref, c_char_p, c_double, c_int, c_size_t, c_uint, c_void_p
 from pathlib import Path
 
@@ -24,6 +22,7 @@ from fmpy.fmi1 import FMICallException
 from fmpy.fmi2 import FMU2Slave, fmi2CallbackFunctions, fmi2CallbackLoggerTYPE
 
 import fmpy_logger_proxy
+import isolation
 
 OK, WARNING, DISCARD, ERROR, FATAL = range(5)
 # fmi2StatusKind
@@ -285,39 +284,10 @@ def vrs(*values):
 
 # --- isolation in a child process -------------------------------------------------------
 
-_context = None
 
-
-def _forkserver():
-    """A forkserver that has imported the heavy modules once; every case is a fresh fork
-    of it (a separate process, as with spawn, without paying the imports each time)."""
-    global _context
-    if _context is None:
-        _context = multiprocessing.get_context("forkserver")
-        _context.set_forkserver_preload(["numpy", "pytest", "fmpy.fmi2", "fmi_raw"])
-    return _context
-
-
-def run_isolated(module, name, kwargs, plant_dir, timeout=120):
-    """Runs the body of test `module.name` in a child process; raises AssertionError
-    with the child's traceback if it failed, or with the signal if it crashed."""
-    ctx = _forkserver()
-    receive, send = ctx.Pipe(duplex=False)
-    child = ctx.Process(target=_child_main, args=(module, name, kwargs, str(plant_dir), send))
-    child.start()
-    send.close()
-    try:
-        report = receive.recv() if receive.poll(timeout) else "no report (timeout)"
-    except EOFError:  # the child died before reporting
-        report = "no report"
-    child.join(timeout)
-    if child.is_alive():
-        child.kill()
-        child.join()
-        raise AssertionError(f"isolated test timed out after {timeout} s")
-    if child.exitcode != 0:
-        how = f"crashed (signal {-child.exitcode})" if child.exitcode < 0 else "failed"
-        raise AssertionError(f"isolated test {how}:\n{report}")
+def _run_body(module, name, kwargs):
+    """In the child: the body of the test `module.name` (see `isolated`)."""
+    getattr(importlib.import_module(module), name).isolated_body(**kwargs)
 
 
 def isolated(body):
@@ -331,7 +301,7 @@ def isolated(body):
     signature = inspect.signature(body)
 
     def wrapper(plant_dir, **kwargs):
-        run_isolated(body.__module__, body.__name__, kwargs, plant_dir)
+        isolation.in_child(_run_body, body.__module__, body.__name__, kwargs, env={DIR_ENV: str(plant_dir)})
 
     wrapper.__name__ = body.__name__
     wrapper.__qualname__ = body.__qualname__
@@ -346,14 +316,3 @@ def isolated(body):
     return wrapper
 
 
-def _child_main(module, name, kwargs, plant_dir, report):
-    os.environ[DIR_ENV] = plant_dir
-    try:
-        getattr(importlib.import_module(module), name).isolated_body(**kwargs)
-    except BaseException:
-        report.send(traceback.format_exc())
-        report.close()
-        os._exit(1)
-    report.send("ok")
-    report.close()
-    os._exit(0)  # no interpreter teardown: only the body's own calls are under test

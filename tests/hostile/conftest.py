@@ -9,6 +9,7 @@ from pathlib import Path
 import pytest
 
 import controller_helpers
+import fmi_raw
 from isolation import in_child
 
 HERE = Path(__file__).resolve().parent
@@ -44,12 +45,13 @@ def pytest_terminal_summary(terminalreporter):
 
 
 @pytest.fixture(scope="session")
-def fmu_dirs(plant_dir):
-    """(extracted plant directory, private copy of the controller FMU) for child processes."""
-    return str(plant_dir), controller_helpers.fmu_copy_path()
+def fmu_env(plant_dir):
+    """Where a child process finds this session's FMUs: the extracted plant directory and the
+    private copy of the controller FMU."""
+    return {fmi_raw.DIR_ENV: str(plant_dir), "CONTROLLER_FMU_COPY": controller_helpers.fmu_copy_path()}
 
 
 @pytest.fixture
-def child(fmu_dirs):
+def child(fmu_env):
     """`child(function, *args)`: `in_child` with this session's FMUs."""
-    return lambda function, *args, **kw: in_child(fmu_dirs, function, *args, **kw)
+    return lambda function, *args, **kw: in_child(function, *args, env=fmu_env, **kw)

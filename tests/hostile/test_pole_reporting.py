@@ -71,8 +71,8 @@ def linearization(child):
 
 
 @pytest.fixture(scope="module")
-def child(fmu_dirs):  # module scope for the linearization fixture
-    return lambda function, *args: in_child(fmu_dirs, function, *args)
+def child(fmu_env):  # module scope for the linearization fixture
+    return lambda function, *args: in_child(function, *args, env=fmu_env)
 
 
 @pytest.mark.parametrize("shape", SHAPES)

@@ -1,0 +1,63 @@
+"""Test code in a child process: a crash in an FMU (a segfault, an abort, a panic across the C
+boundary) then fails the test that caused it, with the signal or the child's traceback, instead
+of killing pytest.
+
+Every child is a fork of one forkserver that has imported the heavy modules once: a fresh
+process, as with spawn, without paying the imports each time. What runs there is a module-level
+function (the forkserver imports it by name, so its module's name must be unique: not a
+conftest), with picklable arguments and result.
+"""
+
+import multiprocessing
+import os
+import traceback
+
+# What the forkserver imports once, before it forks the children.
+PRELOAD = ["numpy", "pytest", "fmpy.fmi2", "fmi_raw"]
+
+_context = None
+
+
+def _forkserver():
+    global _context
+    if _context is None:
+        _context = multiprocessing.get_context("forkserver")
+        _context.set_forkserver_preload(PRELOAD)
+    return _context
+
+
+def _child_main(function, args, env, report):
+    os.environ.update(env)
+    try:
+        result = function(*args)
+    except BaseException:
+        report.send(("error", traceback.format_exc()))
+        report.close()
+        os._exit(1)
+    report.send(("ok", result))
+    report.close()
+    os._exit(0)  # no interpreter teardown: only the function's own calls are under test
+
+
+def in_child(function, *args, env=None, timeout=120):
+    """`function(*args)` in a fresh child process, with the environment variables `env` set
+    there; its result. An exception in the child, a crash or a hang fails the calling test with
+    the child's traceback, the signal or the timeout."""
+    ctx = _forkserver()
+    receive, send = ctx.Pipe(duplex=False)
+    child = ctx.Process(target=_child_main, args=(function, args, dict(env or {}), send))
+    child.start()
+    send.close()
+    try:
+        kind, value = receive.recv() if receive.poll(timeout) else ("error", f"no report within {timeout} s")
+    except EOFError:  # the child died before reporting
+        kind, value = "error", "no report"
+    child.join(timeout)
+    if child.is_alive():
+        child.kill()
+        child.join()
+        raise AssertionError(f"child process timed out after {timeout} s")
+    if child.exitcode != 0 or kind != "ok":
+        how = f"crashed (signal {-child.exitcode})" if child.exitcode < 0 else "failed"
+        raise AssertionError(f"child process {how}:\n{value}")
+    return value

@@ -1,0 +1,35 @@
+"""The test kit's child processes (tests/isolation.py): a crash or an exception in the child
+fails the calling test with the signal or the child's traceback, and never takes pytest down."""
+
+import os
+
+import pytest
+
+from isolation import in_child
+
+
+def crash():
+    os.abort()
+
+
+def fail():
+    raise ValueError("the child's own message")
+
+
+def environment(name):
+    return os.environ.get(name)
+
+
+def test_a_crash_in_the_child_fails_the_test_with_its_signal():
+    with pytest.raises(AssertionError, match=r"crashed \(signal 6\)"):
+        in_child(crash)
+
+
+def test_an_exception_in_the_child_fails_the_test_with_its_traceback():
+    with pytest.raises(AssertionError, match=r"(?s)failed.*ValueError: the child's own message"):
+        in_child(fail)
+
+
+def test_the_child_gets_the_environment_and_returns_its_result():
+    assert in_child(environment, "RIP_ISOLATION_PROBE", env={"RIP_ISOLATION_PROBE": "set"}) == "set"
+    assert "RIP_ISOLATION_PROBE" not in os.environ
