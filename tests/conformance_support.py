@@ -201,8 +201,9 @@ def rel_err(actual, expected, scale=None) -> float:
 
 # fmpy's own structs, so that a LogRecorder's callbacks also serve fmpy's FMU2Slave/FMU2Model
 from fmpy.fmi2 import fmi2CallbackFunctions as CallbackFunctions  # noqa: E402
-from fmpy.fmi2 import fmi2CallbackLoggerTYPE as LOGGER_TYPE  # noqa: E402
 from fmpy.fmi2 import fmi2EventInfo as EventInfo  # noqa: E402
+
+from fmi_raw import LogRecorder  # noqa: E402  (the suite's one recorder of an FMU's log)
 
 
 _C = c_void_p
@@ -279,31 +280,6 @@ def reals(*values):
 
 def ints(*values):
     return (c_int * len(values))(*values)
-
-
-class LogRecorder:
-    """fmi2CallbackFunctions whose logger records (status, category, message)."""
-
-    def __init__(self):
-        self.messages = []
-        self.callbacks = CallbackFunctions()
-        self._keep = LOGGER_TYPE(self._log)  # the callback must outlive the instance
-        self.callbacks.logger = self._keep
-
-    def _log(self, env, instance, status, category, message):
-        self.messages.append(
-            (status, (category or b"").decode(errors="replace"), (message or b"").decode(errors="replace"))
-        )
-
-    def find(self, text, status=None):
-        return [
-            m
-            for m in self.messages
-            if text.lower() in m[2].lower() and (status is None or m[0] == status)
-        ]
-
-    def clear(self):
-        self.messages.clear()
 
 
 @cache

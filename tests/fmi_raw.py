@@ -69,7 +69,7 @@ class LogRecorder:
 
     def _log(self, env, instance, status, category, message):
         self.messages.append(
-            (status, (category or b"").decode(), (message or b"").decode(errors="replace"))
+            (status, (category or b"").decode(errors="replace"), (message or b"").decode(errors="replace"))
         )
 
     def find(self, text, status=None):
