@@ -3,100 +3,11 @@
 //! and fmi3Reset makes it usable again. The model here panics on purpose.
 
 use std::ffi::{CStr, CString, c_char, c_void};
-use std::sync::{Mutex, OnceLock};
+use std::sync::Mutex;
 
 use fmi3_export::c_api;
 use fmi3_export::ffi::fmi3Status;
-use fmi3_export::fmu_core::Experiment;
-use fmi3_export::{Logger, Model, ModelError, StepError, Values};
-use model_description::{
-    Capabilities, Causality::*, DefaultExperiment, ModelInfo, Variability::*, Variable, units,
-};
-
-const VARIABLES: &[Variable] = &[
-    Variable::real(&units::DIMENSIONLESS, Input, Continuous)
-        .start(0.0)
-        .named("panic_at_step"),
-    Variable::real(&units::DIMENSIONLESS, Output, Continuous).named("y"),
-];
-
-const INFO: ModelInfo = ModelInfo {
-    model_name: "Panicking",
-    model_identifier: "Panicking",
-    description: "panics in fmi3DoStep when panic_at_step != 0",
-    version: "1",
-    variables: VARIABLES,
-    default_experiment: DefaultExperiment {
-        start_time: 0.0,
-        stop_time: 1.0,
-        tolerance: None,
-        step_size: 0.1,
-    },
-    capabilities: Capabilities {
-        model_exchange: false,
-        can_handle_variable_communication_step_size: true,
-        can_get_and_set_fmu_state: true,
-        can_serialize_fmu_state: true,
-        provides_directional_derivative: false,
-    },
-    terminals: &[],
-    documentation: "",
-};
-
-#[derive(Clone)]
-struct Panicking {
-    steps: f64,
-}
-
-/// The instantiation token once computed ([`Model::token`]).
-static TOKEN: OnceLock<String> = OnceLock::new();
-
-impl Model for Panicking {
-    const INFO: &'static ModelInfo = &INFO;
-    const TOKEN: &'static OnceLock<String> = &TOKEN;
-    type Saved = f64;
-
-    fn new(_: &Values) -> Self {
-        Panicking { steps: 0.0 }
-    }
-
-    fn calculate(&mut self, values: &mut Values) -> Result<(), String> {
-        values.set_real(1usize, self.steps);
-        Ok(())
-    }
-
-    fn exit_initialization(
-        &mut self,
-        _: &mut Values,
-        _: &Experiment,
-        _: &Logger,
-    ) -> Result<(), ModelError> {
-        Ok(())
-    }
-
-    fn do_step(
-        &mut self,
-        values: &mut Values,
-        _: f64,
-        _: f64,
-        _: &Logger,
-    ) -> Result<(), StepError> {
-        if values.real(0usize) != 0.0 {
-            panic!("deliberate panic in the model");
-        }
-        self.steps += 1.0;
-        Ok(())
-    }
-
-    fn save(&self) -> f64 {
-        self.steps
-    }
-
-    fn restore(&mut self, steps: f64, _: &Values) -> Result<(), String> {
-        self.steps = steps;
-        Ok(())
-    }
-}
+use fmi3_export::fmu_core::testing::{INFO, Panicking};
 
 /// Messages the logger received; the tests take turns with [`ONE_AT_A_TIME`].
 static MESSAGES: Mutex<Vec<(fmi3Status, String)>> = Mutex::new(Vec::new());

@@ -18,6 +18,8 @@ pub mod instance;
 pub mod logging;
 pub mod model;
 pub mod snapshot;
+#[doc(hidden)]
+pub mod testing;
 pub mod values;
 
 pub use clock::Clock;
