@@ -85,16 +85,64 @@ macro_rules! fmi3_functions {
     };
 }
 
-/// The list with the getters and setters of the types no variable has (an
-/// empty call succeeds, any value reference is an error) written one line
-/// each: name, values pointer, allowed states, type.
+/// The list with the getters and setters written one line each: of the types
+/// the tables use (name, value type, [allowed states,] what reads or writes the
+/// checked slices; Enumerations are accessed as Int64), and of the types no
+/// variable has (an empty call succeeds, any value reference is an error: name,
+/// values pointer, allowed states, type).
 macro_rules! fmi3_list {
     ($d:tt
+        getters { $( $get:ident($get_ty:ty) $read:expr; )* }
+        setters { $( $set:ident($set_ty:ty) $set_mask:ident $write:expr; )* }
         absent { $( $absent:ident($values:ty) $mask:ident $type_name:literal; )* }
         $($list:tt)*
     ) => {
         fmi3_functions! { $d
             $($list)*
+            $(
+                fn $get(
+                    c: fmi3Instance,
+                    vr: *const fmi3ValueReference,
+                    n_vr: usize,
+                    values: *mut $get_ty,
+                    n_values: usize,
+                ) -> fmi3Status {
+                    // SAFETY: `c` is NULL or a live instance of M; the arrays hold `n_vr` and
+                    // `n_values` elements.
+                    let (inst, vrs, out) =
+                        unsafe { (instance::<M>(c), slice(vr, n_vr), slice_mut(values, n_values)) };
+                    guarded(inst, F, allowed::GET, |inst| {
+                        let vrs = need(inst, F, "valueReferences", vrs)?;
+                        let out = need(inst, F, "values", out)?;
+                        same_length(inst, F, "nValues", n_values, n_vr)?;
+                        let read: fn(&mut fmu_core::Instance<M>, &[u32], &mut [$get_ty])
+                            -> Result<Status, Status> = $read;
+                        read(inst, vrs, out)
+                    })
+                }
+            )*
+            $(
+                fn $set(
+                    c: fmi3Instance,
+                    vr: *const fmi3ValueReference,
+                    n_vr: usize,
+                    values: *const $set_ty,
+                    n_values: usize,
+                ) -> fmi3Status {
+                    // SAFETY: `c` is NULL or a live instance of M; the arrays hold `n_vr` and
+                    // `n_values` elements.
+                    let (inst, vrs, values) =
+                        unsafe { (instance::<M>(c), slice(vr, n_vr), slice(values, n_values)) };
+                    guarded(inst, F, allowed::$set_mask, |inst| {
+                        let vrs = need(inst, F, "valueReferences", vrs)?;
+                        let values = need(inst, F, "values", values)?;
+                        same_length(inst, F, "nValues", n_values, n_vr)?;
+                        let write: fn(&mut fmu_core::Instance<M>, &[u32], &[$set_ty])
+                            -> Result<Status, Status> = $write;
+                        write(inst, vrs, values)
+                    })
+                }
+            )*
             $(
                 fn $absent(
                     c: fmi3Instance,
@@ -112,6 +160,19 @@ macro_rules! fmi3_list {
 }
 
 fmi3_list! { $
+
+getters {
+    fmi3GetFloat64(fmi3Float64) |inst, vrs, out| get_float64(inst, F, vrs, out);
+    fmi3GetInt32(fmi3Int32) |inst, vrs, out| get_integers(inst, F, false, vrs, out);
+    fmi3GetInt64(fmi3Int64) |inst, vrs, out| get_integers(inst, F, true, vrs, out);
+    fmi3GetBoolean(fmi3Boolean) |inst, vrs, out| Ok(inst.get(F, ValueType::Boolean, vrs, out, |v| v == Value::Boolean(true)));
+}
+
+setters {
+    fmi3SetFloat64(fmi3Float64) SET |inst, vrs, values| set_float64(inst, F, vrs, values);
+    fmi3SetInt32(fmi3Int32) SET_DISCRETE |inst, vrs, values| set_integers(inst, F, false, vrs, values);
+    fmi3SetInt64(fmi3Int64) SET_DISCRETE |inst, vrs, values| set_integers(inst, F, true, vrs, values);
+}
 
 absent {
     fmi3GetFloat32(*mut fmi3Float32) GET "Float32";
@@ -310,120 +371,6 @@ fn fmi3Reset(c: fmi3Instance) -> fmi3Status {
 }
 
 // Getting and setting variable values: the types the tables use.
-
-fn fmi3GetFloat64(
-    c: fmi3Instance,
-    vr: *const fmi3ValueReference,
-    n_vr: usize,
-    values: *mut fmi3Float64,
-    n_values: usize,
-) -> fmi3Status {
-    // SAFETY: `c` is NULL or a live instance of M; the arrays hold `n_vr` and `n_values` elements.
-    let (inst, vrs, out) = unsafe { (instance::<M>(c), slice(vr, n_vr), slice_mut(values, n_values)) };
-    guarded(inst, F, allowed::GET, |inst| {
-        let (vrs, out) = (need(inst, F, "valueReferences", vrs)?, need(inst, F, "values", out)?);
-        same_length(inst, F, "nValues", n_values, n_vr)?;
-        get_float64(inst, F, vrs, out)
-    })
-}
-
-fn fmi3SetFloat64(
-    c: fmi3Instance,
-    vr: *const fmi3ValueReference,
-    n_vr: usize,
-    values: *const fmi3Float64,
-    n_values: usize,
-) -> fmi3Status {
-    // SAFETY: `c` is NULL or a live instance of M; the arrays hold `n_vr` and `n_values` elements.
-    let (inst, vrs, values) = unsafe { (instance::<M>(c), slice(vr, n_vr), slice(values, n_values)) };
-    guarded(inst, F, allowed::SET, |inst| {
-        let (vrs, values) = (need(inst, F, "valueReferences", vrs)?, need(inst, F, "values", values)?);
-        same_length(inst, F, "nValues", n_values, n_vr)?;
-        set_float64(inst, F, vrs, values)
-    })
-}
-
-fn fmi3GetInt32(
-    c: fmi3Instance,
-    vr: *const fmi3ValueReference,
-    n_vr: usize,
-    values: *mut fmi3Int32,
-    n_values: usize,
-) -> fmi3Status {
-    // SAFETY: `c` is NULL or a live instance of M; the arrays hold `n_vr` and `n_values` elements.
-    let (inst, vrs, out) = unsafe { (instance::<M>(c), slice(vr, n_vr), slice_mut(values, n_values)) };
-    guarded(inst, F, allowed::GET, |inst| {
-        let (vrs, out) = (need(inst, F, "valueReferences", vrs)?, need(inst, F, "values", out)?);
-        same_length(inst, F, "nValues", n_values, n_vr)?;
-        get_integers(inst, F, false, vrs, out)
-    })
-}
-
-fn fmi3SetInt32(
-    c: fmi3Instance,
-    vr: *const fmi3ValueReference,
-    n_vr: usize,
-    values: *const fmi3Int32,
-    n_values: usize,
-) -> fmi3Status {
-    // SAFETY: `c` is NULL or a live instance of M; the arrays hold `n_vr` and `n_values` elements.
-    let (inst, vrs, values) = unsafe { (instance::<M>(c), slice(vr, n_vr), slice(values, n_values)) };
-    guarded(inst, F, allowed::SET_DISCRETE, |inst| {
-        let (vrs, values) = (need(inst, F, "valueReferences", vrs)?, need(inst, F, "values", values)?);
-        same_length(inst, F, "nValues", n_values, n_vr)?;
-        set_integers(inst, F, false, vrs, values)
-    })
-}
-
-/// Enumerations (FMI 3.0 accesses them as Int64).
-fn fmi3GetInt64(
-    c: fmi3Instance,
-    vr: *const fmi3ValueReference,
-    n_vr: usize,
-    values: *mut fmi3Int64,
-    n_values: usize,
-) -> fmi3Status {
-    // SAFETY: `c` is NULL or a live instance of M; the arrays hold `n_vr` and `n_values` elements.
-    let (inst, vrs, out) = unsafe { (instance::<M>(c), slice(vr, n_vr), slice_mut(values, n_values)) };
-    guarded(inst, F, allowed::GET, |inst| {
-        let (vrs, out) = (need(inst, F, "valueReferences", vrs)?, need(inst, F, "values", out)?);
-        same_length(inst, F, "nValues", n_values, n_vr)?;
-        get_integers(inst, F, true, vrs, out)
-    })
-}
-
-/// Enumerations (FMI 3.0 accesses them as Int64).
-fn fmi3SetInt64(
-    c: fmi3Instance,
-    vr: *const fmi3ValueReference,
-    n_vr: usize,
-    values: *const fmi3Int64,
-    n_values: usize,
-) -> fmi3Status {
-    // SAFETY: `c` is NULL or a live instance of M; the arrays hold `n_vr` and `n_values` elements.
-    let (inst, vrs, values) = unsafe { (instance::<M>(c), slice(vr, n_vr), slice(values, n_values)) };
-    guarded(inst, F, allowed::SET_DISCRETE, |inst| {
-        let (vrs, values) = (need(inst, F, "valueReferences", vrs)?, need(inst, F, "values", values)?);
-        same_length(inst, F, "nValues", n_values, n_vr)?;
-        set_integers(inst, F, true, vrs, values)
-    })
-}
-
-fn fmi3GetBoolean(
-    c: fmi3Instance,
-    vr: *const fmi3ValueReference,
-    n_vr: usize,
-    values: *mut fmi3Boolean,
-    n_values: usize,
-) -> fmi3Status {
-    // SAFETY: `c` is NULL or a live instance of M; the arrays hold `n_vr` and `n_values` elements.
-    let (inst, vrs, out) = unsafe { (instance::<M>(c), slice(vr, n_vr), slice_mut(values, n_values)) };
-    guarded(inst, F, allowed::GET, |inst| {
-        let (vrs, out) = (need(inst, F, "valueReferences", vrs)?, need(inst, F, "values", out)?);
-        same_length(inst, F, "nValues", n_values, n_vr)?;
-        Ok(inst.get(F, ValueType::Boolean, vrs, out, |v| v == Value::Boolean(true)))
-    })
-}
 
 fn fmi3SetBoolean(
     c: fmi3Instance,
