@@ -6,9 +6,11 @@
 // Numbers in messages: shortest round-trip digits, exponent form when very small or large
 // (C's %g spirit without its 6-digit rounding), the same form as in modelDescription.xml.
 use model_description::format_real as g;
-use model_description::{Causality, Initial, Kind, ValueType, Variability, Variable};
+use model_description::{Causality, ValueType};
 use serde::{Deserialize, Serialize};
 
+pub(crate) use crate::checks::check_value;
+use crate::checks::settable;
 use crate::clock::Clock;
 use crate::fmu_states::FmuStates;
 use crate::logging::{Category, Logger, Status};
@@ -388,34 +390,6 @@ impl<M: Model> Instance<M> {
         Status::Ok
     }
 
-    /// Whether the variable may be set in the current state (FMI 2.0, 3.2.3 and 4.2.4).
-    fn settable(&self, v: &Variable) -> Result<(), &'static str> {
-        if self.state.machine == MachineState::ContinuousTimeMode
-            && !(v.causality == Causality::Input && v.variability == Variability::Continuous)
-        {
-            return Err("only continuous inputs can be set in continuous-time mode");
-        }
-        let initial_set = matches!(
-            v.effective_initial(),
-            Some(Initial::Exact | Initial::Approx)
-        );
-        match (v.causality, v.variability) {
-            (Causality::CalculatedParameter | Causality::Output | Causality::Local, _)
-                if !initial_set =>
-            {
-                Err("it is calculated by the model")
-            }
-            (Causality::Independent, _) => Err("it is the independent variable"),
-            (_, Variability::Constant) => Err("it is a constant"),
-            (Causality::Input, _) => Ok(()),
-            _ => match self.state.machine {
-                MachineState::Instantiated | MachineState::InitializationMode => Ok(()),
-                _ if v.variability == Variability::Tunable => Ok(()),
-                _ => Err("it is a fixed parameter and initialization is over"),
-            },
-        }
-    }
-
     /// Writes `value_at(i)` to `vrs[i]`: all of them, or none if one is refused.
     /// The front end converts its C values to the type `ty` stands for.
     pub fn set(
@@ -431,7 +405,7 @@ impl<M: Model> Instance<M> {
         for (i, &vr) in vrs.iter().enumerate() {
             let value = value_at(i);
             let v = &M::INFO.variables[vr as usize];
-            if let Err(why) = self.settable(v) {
+            if let Err(why) = settable(self.state.machine, v) {
                 return self.fail(
                     Status::Error,
                     &format!("{function}: cannot set {}: {why}", v.name),
@@ -768,57 +742,5 @@ impl<M: Model> Instance<M> {
 
     pub fn terminated(&self) -> bool {
         self.state.terminated
-    }
-}
-
-/// Whether `value` may be stored in `v` (value reference `vr`): the table's
-/// range or enumeration items, and the model's own check of Reals.
-pub(crate) fn check_value<M: Model>(
-    model: &M,
-    v: &Variable,
-    vr: usize,
-    value: Value,
-) -> Result<(), String> {
-    match (v.kind, value) {
-        (Kind::Real { min, max, .. }, Value::Float64(value)) => {
-            model.check_real(vr, value)?;
-            if let Some(min) = min
-                && value < min
-            {
-                return Err(format!("{} is below the minimum {}", g(value), g(min)));
-            }
-            if let Some(max) = max
-                && value > max
-            {
-                return Err(format!("{} is above the maximum {}", g(value), g(max)));
-            }
-            Ok(())
-        }
-        (Kind::Integer { min, max, .. }, Value::Int32(value)) => {
-            if min.is_some_and(|m| value < m) || max.is_some_and(|m| value > m) {
-                Err(format!("{value} is outside [{min:?}, {max:?}]"))
-            } else {
-                Ok(())
-            }
-        }
-        (Kind::Enumeration { declared_type, .. }, Value::Int32(value)) => {
-            match declared_type.item(value) {
-                Some(_) => Ok(()),
-                None => {
-                    let items: Vec<String> = declared_type
-                        .items
-                        .iter()
-                        .map(|i| format!("{} = {}", i.value, i.name))
-                        .collect();
-                    Err(format!(
-                        "{value} is not an item of {} ({})",
-                        declared_type.name,
-                        items.join(", ")
-                    ))
-                }
-            }
-        }
-        (Kind::Boolean { .. }, Value::Boolean(_)) => Ok(()),
-        (_, value) => Err(format!("{value:?} is not of the variable's type")),
     }
 }

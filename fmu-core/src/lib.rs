@@ -12,6 +12,7 @@
 //! allowed in. Nothing here is specific to a model or to one standard's C types.
 
 pub mod boundary;
+mod checks;
 pub mod clock;
 pub mod fmu_states;
 pub mod instance;
