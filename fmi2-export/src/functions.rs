@@ -1,7 +1,9 @@
 //! Every FMI 2.0 function, declared once.
 //!
 //! The list below is the single declaration of each function: its C
-//! signature and its body. [`fmi2_functions!`] turns it into
+//! signature and its body. The functions FMI 2.0 and FMI 3.0 share are written
+//! once for both, in [`fmu_core::function_list!`], which adds them to the list
+//! in this standard's names and C types and turns the list into
 //! - [`crate::c_api`]: each function as `extern "C"`, generic over the model
 //!   (what a Rust host that runs several models in one process calls);
 //! - [`crate::Functions`]: the table of those function pointers for one model;
@@ -16,76 +18,19 @@
 use std::ffi::c_char;
 use std::panic::catch_unwind;
 
-use fmu_core::{Experiment, Interface, MachineState, Model, Status, Value};
+use fmu_core::{Experiment, Interface, MachineState, Status, Value};
 use model_description::ValueType;
 
 use crate::allowed;
 use crate::boundary::*;
 use crate::ffi::*;
 
-/// Generates [`crate::c_api`], [`crate::Functions`] and [`crate::export_fmi2!`]
-/// from the list of functions; `$d` is a `$` token for the nested macro.
-macro_rules! fmi2_functions {
-    ($d:tt $(
-        $(#[$meta:meta])*
-        fn $name:ident($($arg:ident: $ty:ty),* $(,)?) -> $ret:ty $body:block
-    )*) => {
-        /// Every FMI 2.0 function, generic over the model (see [`crate::functions`]).
-        #[allow(non_snake_case, clippy::missing_safety_doc)]
-        pub mod c_api {
-            use super::*;
-            $(
-                $(#[$meta])*
-                pub unsafe extern "C" fn $name<M: Model>($($arg: $ty),*) -> $ret {
-                    // The function's name, for its messages: from the list, never retyped.
-                    #[allow(dead_code)]
-                    const F: &str = stringify!($name);
-                    $body
-                }
-            )*
-        }
+fmu_core::function_list! { $ "2.0" fmi2 fmi2_export export_fmi2 fmi2_exports;
 
-        /// The FMI 2.0 functions of one model as function pointers: what a Rust
-        /// host calls in place of the symbols of the FMU's binary.
-        #[allow(non_snake_case)]
-        #[derive(Clone, Copy)]
-        pub struct Functions {
-            $(pub $name: unsafe extern "C" fn($($ty),*) -> $ret,)*
-        }
-
-        impl Functions {
-            /// The functions that `export_fmi2!(M)` exports.
-            pub fn of<M: Model>() -> Functions {
-                Functions {
-                    $($name: c_api::$name::<M>,)*
-                }
-            }
-        }
-
-        /// Generates the exported `fmi2*` functions for `$model` (use once, in a
-        /// cdylib-only crate): each forwards to the [`c_api`](crate::c_api) function.
-        #[macro_export]
-        macro_rules! export_fmi2 {
-            ($d model:ty) => {
-                #[doc(hidden)]
-                pub mod fmi2_exports {
-                    #![allow(non_snake_case, clippy::missing_safety_doc)]
-                    use std::ffi::c_char;
-                    use $d crate::ffi::*;
-                    $(
-                        #[unsafe(no_mangle)]
-                        pub unsafe extern "C" fn $name($($arg: $ty),*) -> $ret {
-                            // SAFETY: the host's arguments are passed on unchanged.
-                            unsafe { $d crate::c_api::$name::<$d model>($($arg),*) }
-                        }
-                    )*
-                }
-            };
-        }
-    };
+types {
+    instance fmi2Component, status fmi2Status, boolean fmi2Boolean,
+    string fmi2String, fmu_state fmi2FMUstate, byte fmi2Byte, real fmi2Real
 }
-
-fmi2_functions! { $
 
 fn fmi2GetTypesPlatform() -> *const c_char {
     c"default".as_ptr()
@@ -93,21 +38,6 @@ fn fmi2GetTypesPlatform() -> *const c_char {
 
 fn fmi2GetVersion() -> *const c_char {
     c"2.0".as_ptr()
-}
-
-fn fmi2SetDebugLogging(
-    c: fmi2Component,
-    logging_on: fmi2Boolean,
-    n: usize,
-    categories: *const fmi2String,
-) -> fmi2Status {
-    // SAFETY: `c` is NULL or a live instance of M; `categories` holds `n` strings.
-    let (inst, pointers) = unsafe { (instance::<M>(c), slice(categories, n)) };
-    guarded(inst, F, allowed::SET_DEBUG_LOGGING, |inst| {
-        // SAFETY: each element is NULL or a NUL-terminated string.
-        let names = unsafe { category_names(inst, F, pointers) }?;
-        Ok(inst.set_debug_logging(F, boolean(logging_on), &names))
-    })
 }
 
 fn fmi2Instantiate(
@@ -136,15 +66,6 @@ fn fmi2Instantiate(
     .unwrap_or(std::ptr::null_mut())
 }
 
-fn fmi2FreeInstance(c: fmi2Component) -> () {
-    if c.is_null() {
-        return;
-    }
-    // SAFETY: `c` came from Box::into_raw in fmi2Instantiate and is freed once.
-    let boxed = unsafe { Box::from_raw(c.cast::<fmu_core::Instance<M>>()) };
-    let _ = catch_unwind(std::panic::AssertUnwindSafe(move || drop(boxed)));
-}
-
 fn fmi2SetupExperiment(
     c: fmi2Component,
     tolerance_defined: fmi2Boolean,
@@ -171,24 +92,6 @@ fn fmi2EnterInitializationMode(c: fmi2Component) -> fmi2Status {
     guarded(inst, "fmi2EnterInitializationMode", allowed::ENTER_INITIALIZATION, |inst| {
         Ok(inst.enter_initialization())
     })
-}
-
-fn fmi2ExitInitializationMode(c: fmi2Component) -> fmi2Status {
-    // SAFETY: `c` is NULL or a live instance of M.
-    let inst = unsafe { instance::<M>(c) };
-    guarded(inst, F, allowed::EXIT_INITIALIZATION, |inst| Ok(inst.exit_initialization(F)))
-}
-
-fn fmi2Terminate(c: fmi2Component) -> fmi2Status {
-    // SAFETY: `c` is NULL or a live instance of M.
-    let inst = unsafe { instance::<M>(c) };
-    guarded(inst, "fmi2Terminate", allowed::TERMINATE, |inst| Ok(inst.terminate()))
-}
-
-fn fmi2Reset(c: fmi2Component) -> fmi2Status {
-    // SAFETY: `c` is NULL or a live instance of M.
-    let inst = unsafe { instance::<M>(c) };
-    guarded(inst, "fmi2Reset", allowed::RESET, |inst| Ok(inst.reset()))
 }
 
 fn fmi2GetReal(
@@ -303,85 +206,6 @@ fn fmi2SetString(
     guarded(inst, F, allowed::SET_DISCRETE, |inst| strings(inst, F, vrs, value.is_null()))
 }
 
-fn fmi2GetFMUstate(c: fmi2Component, state: *mut fmi2FMUstate) -> fmi2Status {
-    // SAFETY: `c` is NULL or a live instance of M; `state` is NULL or writable.
-    let (inst, slot) = unsafe { (instance::<M>(c), state.as_mut()) };
-    guarded(inst, F, allowed::FMU_STATE, |inst| {
-        let slot = need(inst, F, "FMUstate", slot)?;
-        *slot = state_pointer(inst.get_fmu_state(F, handle(*slot))?);
-        Ok(Status::Ok)
-    })
-}
-
-fn fmi2SetFMUstate(c: fmi2Component, state: fmi2FMUstate) -> fmi2Status {
-    // SAFETY: `c` is NULL or a live instance of M.
-    let inst = unsafe { instance::<M>(c) };
-    guarded(inst, F, allowed::FMU_STATE, |inst| {
-        let state = need(inst, F, "FMUstate", handle(state))?;
-        inst.set_fmu_state(F, state)
-    })
-}
-
-fn fmi2FreeFMUstate(c: fmi2Component, state: *mut fmi2FMUstate) -> fmi2Status {
-    // SAFETY: `c` is NULL or a live instance of M; `state` is NULL or writable.
-    let (inst, slot) = unsafe { (instance::<M>(c), state.as_mut()) };
-    guarded(inst, F, allowed::FMU_STATE, |inst| {
-        let slot = need(inst, F, "FMUstate", slot)?;
-        if let Some(state) = handle(*slot) {
-            inst.free_fmu_state(F, state)?;
-            *slot = std::ptr::null_mut();
-        }
-        Ok(Status::Ok)
-    })
-}
-
-fn fmi2SerializedFMUstateSize(
-    c: fmi2Component,
-    state: fmi2FMUstate,
-    size: *mut usize,
-) -> fmi2Status {
-    // SAFETY: `c` is NULL or a live instance of M; `size` is NULL or writable.
-    let (inst, size) = unsafe { (instance::<M>(c), size.as_mut()) };
-    guarded(inst, F, allowed::FMU_STATE, |inst| {
-        let state = need(inst, F, "FMUstate", handle(state))?;
-        let size = need(inst, F, "size", size)?;
-        *size = inst.serialize_fmu_state(F, state)?.len();
-        Ok(Status::Ok)
-    })
-}
-
-fn fmi2SerializeFMUstate(
-    c: fmi2Component,
-    state: fmi2FMUstate,
-    buffer: *mut fmi2Byte,
-    size: usize,
-) -> fmi2Status {
-    // SAFETY: `c` is NULL or a live instance of M; `buffer` holds `size` bytes.
-    let (inst, out) = unsafe { (instance::<M>(c), slice_mut(buffer.cast::<u8>(), size)) };
-    guarded(inst, F, allowed::FMU_STATE, |inst| {
-        let state = need(inst, F, "FMUstate", handle(state))?;
-        let out = need(inst, F, "serializedState", out)?;
-        inst.serialize_fmu_state_into(F, state, out)
-    })
-}
-
-fn fmi2DeSerializeFMUstate(
-    c: fmi2Component,
-    buffer: *const fmi2Byte,
-    size: usize,
-    state: *mut fmi2FMUstate,
-) -> fmi2Status {
-    // SAFETY: `c` is NULL or a live instance of M; `buffer` holds `size` bytes;
-    // `state` is NULL or writable.
-    let (inst, bytes, slot) = unsafe { (instance::<M>(c), slice(buffer.cast::<u8>(), size), state.as_mut()) };
-    guarded(inst, F, allowed::FMU_STATE, |inst| {
-        let slot = need(inst, F, "FMUstate", slot)?;
-        let bytes = need(inst, F, "serializedState", bytes)?;
-        *slot = state_pointer(inst.deserialize_fmu_state(F, bytes, handle(*slot))?);
-        Ok(Status::Ok)
-    })
-}
-
 fn fmi2GetDirectionalDerivative(
     c: fmi2Component,
     unknown: *const fmi2ValueReference,
@@ -440,100 +264,6 @@ fn fmi2NewDiscreteStates(c: fmi2Component, event_info: *mut fmi2EventInfo) -> fm
             next_event_time: update.next_event_time.unwrap_or(0.0),
         };
         Ok(Status::Ok)
-    })
-}
-
-fn fmi2EnterContinuousTimeMode(c: fmi2Component) -> fmi2Status {
-    // SAFETY: `c` is NULL or a live instance of M.
-    let inst = unsafe { instance::<M>(c) };
-    guarded(inst, F, allowed::ENTER_CONTINUOUS_TIME_MODE, |inst| {
-        inst.require(F, Interface::ModelExchange)?;
-        Ok(inst.set_machine(MachineState::ContinuousTimeMode))
-    })
-}
-
-fn fmi2CompletedIntegratorStep(
-    c: fmi2Component,
-    _no_set_fmu_state_prior_to_current_point: fmi2Boolean,
-    enter_event_mode: *mut fmi2Boolean,
-    terminate_simulation: *mut fmi2Boolean,
-) -> fmi2Status {
-    // SAFETY: `c` is NULL or a live instance of M; the flags are NULL or writable.
-    let (inst, enter, terminate) =
-        unsafe { (instance::<M>(c), enter_event_mode.as_mut(), terminate_simulation.as_mut()) };
-    guarded(inst, F, allowed::COMPLETED_INTEGRATOR_STEP, |inst| {
-        inst.require(F, Interface::ModelExchange)?;
-        let enter = need(inst, F, "enterEventMode", enter)?;
-        let terminate = need(inst, F, "terminateSimulation", terminate)?;
-        *enter = c_boolean(inst.completed_integrator_step());
-        *terminate = FMI2_FALSE;
-        Ok(Status::Ok)
-    })
-}
-
-fn fmi2SetTime(c: fmi2Component, time: fmi2Real) -> fmi2Status {
-    // SAFETY: `c` is NULL or a live instance of M.
-    let inst = unsafe { instance::<M>(c) };
-    guarded(inst, F, allowed::SET_TIME, |inst| {
-        inst.require(F, Interface::ModelExchange)?;
-        Ok(inst.set_time(F, time))
-    })
-}
-
-fn fmi2SetContinuousStates(c: fmi2Component, x: *const fmi2Real, nx: usize) -> fmi2Status {
-    // SAFETY: `c` is NULL or a live instance of M; `x` holds `nx` elements.
-    let (inst, x) = unsafe { (instance::<M>(c), slice(x, nx)) };
-    guarded(inst, F, allowed::SET_CONTINUOUS_STATES, |inst| {
-        inst.require(F, Interface::ModelExchange)?;
-        let x = need(inst, F, "x", x)?;
-        Ok(inst.set_continuous_states(F, x))
-    })
-}
-
-fn fmi2GetDerivatives(c: fmi2Component, derivatives: *mut fmi2Real, nx: usize) -> fmi2Status {
-    // SAFETY: `c` is NULL or a live instance of M; `derivatives` holds `nx` elements.
-    let (inst, out) = unsafe { (instance::<M>(c), slice_mut(derivatives, nx)) };
-    guarded(inst, F, allowed::GET_DERIVATIVES, |inst| {
-        inst.require(F, Interface::ModelExchange)?;
-        let out = need(inst, F, "array", out)?;
-        Ok(inst.get_states(F, out, true))
-    })
-}
-
-fn fmi2GetEventIndicators(
-    c: fmi2Component,
-    _event_indicators: *mut fmi2Real,
-    ni: usize,
-) -> fmi2Status {
-    // SAFETY: `c` is NULL or a live instance of M.
-    let inst = unsafe { instance::<M>(c) };
-    guarded(inst, F, allowed::GET_EVENT_INDICATORS, |inst| {
-        inst.require(F, Interface::ModelExchange)?;
-        Ok(inst.get_event_indicators(F, ni))
-    })
-}
-
-fn fmi2GetContinuousStates(c: fmi2Component, x: *mut fmi2Real, nx: usize) -> fmi2Status {
-    // SAFETY: `c` is NULL or a live instance of M; `x` holds `nx` elements.
-    let (inst, out) = unsafe { (instance::<M>(c), slice_mut(x, nx)) };
-    guarded(inst, F, allowed::GET_CONTINUOUS_STATES, |inst| {
-        inst.require(F, Interface::ModelExchange)?;
-        let out = need(inst, F, "array", out)?;
-        Ok(inst.get_states(F, out, false))
-    })
-}
-
-fn fmi2GetNominalsOfContinuousStates(
-    c: fmi2Component,
-    x_nominal: *mut fmi2Real,
-    nx: usize,
-) -> fmi2Status {
-    // SAFETY: `c` is NULL or a live instance of M; `x_nominal` holds `nx` elements.
-    let (inst, out) = unsafe { (instance::<M>(c), slice_mut(x_nominal, nx)) };
-    guarded(inst, F, allowed::GET_NOMINALS, |inst| {
-        inst.require(F, Interface::ModelExchange)?;
-        let out = need(inst, F, "array", out)?;
-        Ok(inst.get_nominals(F, out))
     })
 }
 

@@ -60,6 +60,9 @@ pub const SET_TIME: Mask = EventMode as u8 | ContinuousTimeMode as u8;
 pub const SET_CONTINUOUS_STATES: Mask = ContinuousTimeMode as u8;
 pub const GET_CONTINUOUS_STATES: Mask =
     InitializationMode as u8 | EventMode as u8 | ContinuousTimeMode as u8 | Terminated as u8;
+pub const GET_DERIVATIVES: Mask = GET_CONTINUOUS_STATES;
+pub const GET_EVENT_INDICATORS: Mask = GET_CONTINUOUS_STATES;
+pub const GET_NOMINALS: Mask = GET_CONTINUOUS_STATES;
 pub const GET_NUMBER_OF: Mask = ANY;
 // Co-Simulation.
 /// Step Mode follows fmi3ExitInitializationMode directly (hasEventMode = false).

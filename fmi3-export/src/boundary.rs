@@ -20,6 +20,17 @@ pub fn c_status(status: Status) -> fmi3Status {
     }
 }
 
+/// `fmi3Boolean` is C's `bool`: the identity, named as FMI 2.0's conversion is,
+/// for the functions both standards share.
+pub fn boolean(b: fmi3Boolean) -> bool {
+    b
+}
+
+/// The identity, as [`boolean`].
+pub fn c_boolean(b: bool) -> fmi3Boolean {
+    b
+}
+
 pub use fmu_core::boundary::{
     Text, c_str, category_names, handle, need, null_argument, slice, slice_mut, state_pointer,
     unsupported,

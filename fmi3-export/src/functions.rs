@@ -1,7 +1,9 @@
 //! Every FMI 3.0 function, declared once.
 //!
 //! The list below is the single declaration of each function: its C
-//! signature and its body. [`fmi3_functions!`] turns it into
+//! signature and its body. The functions FMI 2.0 and FMI 3.0 share are written
+//! once for both, in [`fmu_core::function_list!`], which adds them to the list
+//! in this standard's names and C types and turns the list into
 //! - [`crate::c_api`]: each function as `extern "C"`, generic over the model
 //!   (what a Rust host that runs several models in one process calls);
 //! - [`crate::Functions`]: the table of those function pointers for one model;
@@ -23,68 +25,6 @@ use crate::allowed;
 use crate::boundary::*;
 use crate::ffi::*;
 
-/// Generates [`crate::c_api`], [`crate::Functions`] and [`crate::export_fmi3!`]
-/// from the list of functions; `$d` is a `$` token for the nested macro.
-macro_rules! fmi3_functions {
-    ($d:tt $(
-        $(#[$meta:meta])*
-        fn $name:ident($($arg:ident: $ty:ty),* $(,)?) -> $ret:ty $body:block
-    )*) => {
-        /// Every FMI 3.0 function, generic over the model (see [`crate::functions`]).
-        #[allow(non_snake_case, clippy::missing_safety_doc, clippy::too_many_arguments)]
-        pub mod c_api {
-            use super::*;
-            $(
-                $(#[$meta])*
-                pub unsafe extern "C" fn $name<M: Model>($($arg: $ty),*) -> $ret {
-                    // The function's name, for its messages: from the list, never retyped.
-                    #[allow(dead_code)]
-                    const F: &str = stringify!($name);
-                    $body
-                }
-            )*
-        }
-
-        /// The FMI 3.0 functions of one model as function pointers: what a Rust
-        /// host calls in place of the symbols of the FMU's binary.
-        #[allow(non_snake_case)]
-        #[derive(Clone, Copy)]
-        pub struct Functions {
-            $(pub $name: unsafe extern "C" fn($($ty),*) -> $ret,)*
-        }
-
-        impl Functions {
-            /// The functions that `export_fmi3!(M)` exports.
-            pub fn of<M: Model>() -> Functions {
-                Functions {
-                    $($name: c_api::$name::<M>,)*
-                }
-            }
-        }
-
-        /// Generates the exported `fmi3*` functions for `$model` (use once, in a
-        /// cdylib-only crate): each forwards to the [`c_api`](crate::c_api) function.
-        #[macro_export]
-        macro_rules! export_fmi3 {
-            ($d model:ty) => {
-                #[doc(hidden)]
-                pub mod fmi3_exports {
-                    #![allow(non_snake_case, clippy::missing_safety_doc, clippy::too_many_arguments)]
-                    use std::ffi::c_char;
-                    use $d crate::ffi::*;
-                    $(
-                        #[unsafe(no_mangle)]
-                        pub unsafe extern "C" fn $name($($arg: $ty),*) -> $ret {
-                            // SAFETY: the host's arguments are passed on unchanged.
-                            unsafe { $d crate::c_api::$name::<$d model>($($arg),*) }
-                        }
-                    )*
-                }
-            };
-        }
-    };
-}
-
 /// The list with the getters and setters written one line each: of the types
 /// the tables use (name, value type, [allowed states,] what reads or writes the
 /// checked slices; Enumerations are accessed as Int64), and of the types no
@@ -95,9 +35,11 @@ macro_rules! fmi3_list {
         getters { $( $get:ident($get_ty:ty) $read:expr; )* }
         setters { $( $set:ident($set_ty:ty) $set_mask:ident $write:expr; )* }
         absent { $( $absent:ident($values:ty) $mask:ident $type_name:literal; )* }
+        types $types:tt
         $($list:tt)*
     ) => {
-        fmi3_functions! { $d
+        fmu_core::function_list! { $d "3.0" fmi3 fmi3_export export_fmi3 fmi3_exports;
+            types $types
             $($list)*
             $(
                 fn $get(
@@ -193,25 +135,15 @@ absent {
     fmi3SetString(*const fmi3String) SET_DISCRETE "String";
 }
 
+types {
+    instance fmi3Instance, status fmi3Status, boolean fmi3Boolean,
+    string fmi3String, fmu_state fmi3FMUState, byte fmi3Byte, real fmi3Float64
+}
+
 // Inquire version numbers and set debug logging.
 
 fn fmi3GetVersion() -> *const c_char {
     c"3.0".as_ptr()
-}
-
-fn fmi3SetDebugLogging(
-    c: fmi3Instance,
-    logging_on: fmi3Boolean,
-    n_categories: usize,
-    categories: *const fmi3String,
-) -> fmi3Status {
-    // SAFETY: `c` is NULL or a live instance of M; `categories` holds `n_categories` strings.
-    let (inst, pointers) = unsafe { (instance::<M>(c), slice(categories, n_categories)) };
-    guarded(inst, F, allowed::SET_DEBUG_LOGGING, |inst| {
-        // SAFETY: each element is NULL or a NUL-terminated string.
-        let names = unsafe { category_names(inst, F, pointers) }?;
-        Ok(inst.set_debug_logging(F, logging_on, &names))
-    })
 }
 
 // Creation and destruction of FMU instances.
@@ -307,15 +239,6 @@ fn fmi3InstantiateScheduledExecution(
     .unwrap_or(std::ptr::null_mut())
 }
 
-fn fmi3FreeInstance(c: fmi3Instance) -> () {
-    if c.is_null() {
-        return;
-    }
-    // SAFETY: `c` came from Box::into_raw in an fmi3Instantiate function and is freed once.
-    let boxed = unsafe { Box::from_raw(c.cast::<fmu_core::Instance<M>>()) };
-    let _ = catch_unwind(std::panic::AssertUnwindSafe(move || drop(boxed)));
-}
-
 // Enter and exit initialization mode, enter event mode, terminate and reset.
 
 fn fmi3EnterInitializationMode(
@@ -341,12 +264,6 @@ fn fmi3EnterInitializationMode(
     })
 }
 
-fn fmi3ExitInitializationMode(c: fmi3Instance) -> fmi3Status {
-    // SAFETY: `c` is NULL or a live instance of M.
-    let inst = unsafe { instance::<M>(c) };
-    guarded(inst, F, allowed::EXIT_INITIALIZATION, |inst| Ok(inst.exit_initialization(F)))
-}
-
 fn fmi3EnterEventMode(c: fmi3Instance) -> fmi3Status {
     // SAFETY: `c` is NULL or a live instance of M.
     let inst = unsafe { instance::<M>(c) };
@@ -356,18 +273,6 @@ fn fmi3EnterEventMode(c: fmi3Instance) -> fmi3Status {
         }
         Ok(inst.set_machine(MachineState::EventMode))
     })
-}
-
-fn fmi3Terminate(c: fmi3Instance) -> fmi3Status {
-    // SAFETY: `c` is NULL or a live instance of M.
-    let inst = unsafe { instance::<M>(c) };
-    guarded(inst, "fmi3Terminate", allowed::TERMINATE, |inst| Ok(inst.terminate()))
-}
-
-fn fmi3Reset(c: fmi3Instance) -> fmi3Status {
-    // SAFETY: `c` is NULL or a live instance of M.
-    let inst = unsafe { instance::<M>(c) };
-    guarded(inst, "fmi3Reset", allowed::RESET, |inst| Ok(inst.reset()))
 }
 
 // Getting and setting variable values: the types the tables use.
@@ -468,85 +373,6 @@ fn fmi3GetVariableDependencies(
 
 // Getting and setting the internal FMU state.
 
-fn fmi3GetFMUState(c: fmi3Instance, state: *mut fmi3FMUState) -> fmi3Status {
-    // SAFETY: `c` is NULL or a live instance of M; `state` is NULL or writable.
-    let (inst, slot) = unsafe { (instance::<M>(c), state.as_mut()) };
-    guarded(inst, F, allowed::FMU_STATE, |inst| {
-        let slot = need(inst, F, "FMUState", slot)?;
-        *slot = state_pointer(inst.get_fmu_state(F, handle(*slot))?);
-        Ok(Status::Ok)
-    })
-}
-
-fn fmi3SetFMUState(c: fmi3Instance, state: fmi3FMUState) -> fmi3Status {
-    // SAFETY: `c` is NULL or a live instance of M.
-    let inst = unsafe { instance::<M>(c) };
-    guarded(inst, F, allowed::FMU_STATE, |inst| {
-        let state = need(inst, F, "FMUState", handle(state))?;
-        inst.set_fmu_state(F, state)
-    })
-}
-
-fn fmi3FreeFMUState(c: fmi3Instance, state: *mut fmi3FMUState) -> fmi3Status {
-    // SAFETY: `c` is NULL or a live instance of M; `state` is NULL or writable.
-    let (inst, slot) = unsafe { (instance::<M>(c), state.as_mut()) };
-    guarded(inst, F, allowed::FMU_STATE, |inst| {
-        let slot = need(inst, F, "FMUState", slot)?;
-        if let Some(state) = handle(*slot) {
-            inst.free_fmu_state(F, state)?;
-            *slot = std::ptr::null_mut();
-        }
-        Ok(Status::Ok)
-    })
-}
-
-fn fmi3SerializedFMUStateSize(
-    c: fmi3Instance,
-    state: fmi3FMUState,
-    size: *mut usize,
-) -> fmi3Status {
-    // SAFETY: `c` is NULL or a live instance of M; `size` is NULL or writable.
-    let (inst, size) = unsafe { (instance::<M>(c), size.as_mut()) };
-    guarded(inst, F, allowed::FMU_STATE, |inst| {
-        let state = need(inst, F, "FMUState", handle(state))?;
-        let size = need(inst, F, "size", size)?;
-        *size = inst.serialize_fmu_state(F, state)?.len();
-        Ok(Status::Ok)
-    })
-}
-
-fn fmi3SerializeFMUState(
-    c: fmi3Instance,
-    state: fmi3FMUState,
-    buffer: *mut fmi3Byte,
-    size: usize,
-) -> fmi3Status {
-    // SAFETY: `c` is NULL or a live instance of M; `buffer` holds `size` bytes.
-    let (inst, out) = unsafe { (instance::<M>(c), slice_mut(buffer, size)) };
-    guarded(inst, F, allowed::FMU_STATE, |inst| {
-        let state = need(inst, F, "FMUState", handle(state))?;
-        let out = need(inst, F, "serializedState", out)?;
-        inst.serialize_fmu_state_into(F, state, out)
-    })
-}
-
-fn fmi3DeserializeFMUState(
-    c: fmi3Instance,
-    buffer: *const fmi3Byte,
-    size: usize,
-    state: *mut fmi3FMUState,
-) -> fmi3Status {
-    // SAFETY: `c` is NULL or a live instance of M; `buffer` holds `size` bytes;
-    // `state` is NULL or writable.
-    let (inst, bytes, slot) = unsafe { (instance::<M>(c), slice(buffer, size), state.as_mut()) };
-    guarded(inst, F, allowed::FMU_STATE, |inst| {
-        let slot = need(inst, F, "FMUState", slot)?;
-        let bytes = need(inst, F, "serializedState", bytes)?;
-        *slot = state_pointer(inst.deserialize_fmu_state(F, bytes, handle(*slot))?);
-        Ok(Status::Ok)
-    })
-}
-
 // Getting partial derivatives.
 
 fn fmi3GetDirectionalDerivative(
@@ -560,26 +386,9 @@ fn fmi3GetDirectionalDerivative(
     sensitivity: *mut fmi3Float64,
     n_sensitivity: usize,
 ) -> fmi3Status {
-    // SAFETY: `c` is NULL or a live instance of M; each array holds the number
-    // of elements given with it.
-    let (inst, unknowns, knowns, seed, out) = unsafe {
-        (
-            instance::<M>(c),
-            slice(unknowns, n_unknowns),
-            slice(knowns, n_knowns),
-            slice(seed, n_seed),
-            slice_mut(sensitivity, n_sensitivity),
-        )
-    };
-    guarded(inst, F, allowed::DERIVATIVES, |inst| {
-        let unknowns = need(inst, F, "unknowns", unknowns)?;
-        let knowns = need(inst, F, "knowns", knowns)?;
-        let seed = need(inst, F, "seed", seed)?;
-        let out = need(inst, F, "sensitivity", out)?;
-        same_length(inst, F, "nSeed", n_seed, n_knowns)?;
-        same_length(inst, F, "nSensitivity", n_sensitivity, n_unknowns)?;
-        Ok(inst.directional_derivative(F, unknowns, knowns, seed, out))
-    })
+    let arrays = Derivative { unknowns, n_unknowns, knowns, n_knowns, seed, n_seed, sensitivity, n_sensitivity };
+    // SAFETY: the arguments are the host's, passed on unchanged.
+    unsafe { derivative::<M>(c, F, false, arrays) }
 }
 
 fn fmi3GetAdjointDerivative(
@@ -593,26 +402,9 @@ fn fmi3GetAdjointDerivative(
     sensitivity: *mut fmi3Float64,
     n_sensitivity: usize,
 ) -> fmi3Status {
-    // SAFETY: `c` is NULL or a live instance of M; each array holds the number
-    // of elements given with it.
-    let (inst, unknowns, knowns, seed, out) = unsafe {
-        (
-            instance::<M>(c),
-            slice(unknowns, n_unknowns),
-            slice(knowns, n_knowns),
-            slice(seed, n_seed),
-            slice_mut(sensitivity, n_sensitivity),
-        )
-    };
-    guarded(inst, F, allowed::DERIVATIVES, |inst| {
-        let unknowns = need(inst, F, "unknowns", unknowns)?;
-        let knowns = need(inst, F, "knowns", knowns)?;
-        let seed = need(inst, F, "seed", seed)?;
-        let out = need(inst, F, "sensitivity", out)?;
-        same_length(inst, F, "nSeed", n_seed, n_unknowns)?;
-        same_length(inst, F, "nSensitivity", n_sensitivity, n_knowns)?;
-        Ok(inst.adjoint_derivative(F, unknowns, knowns, seed, out))
-    })
+    let arrays = Derivative { unknowns, n_unknowns, knowns, n_knowns, seed, n_seed, sensitivity, n_sensitivity };
+    // SAFETY: the arguments are the host's, passed on unchanged.
+    unsafe { derivative::<M>(c, F, true, arrays) }
 }
 
 // Entering and exiting the Configuration or Reconfiguration Mode.
@@ -771,104 +563,6 @@ fn fmi3UpdateDiscreteStates(
 
 // Model Exchange.
 
-fn fmi3EnterContinuousTimeMode(c: fmi3Instance) -> fmi3Status {
-    // SAFETY: `c` is NULL or a live instance of M.
-    let inst = unsafe { instance::<M>(c) };
-    guarded(inst, F, allowed::ENTER_CONTINUOUS_TIME_MODE, |inst| {
-        inst.require(F, Interface::ModelExchange)?;
-        Ok(inst.set_machine(MachineState::ContinuousTimeMode))
-    })
-}
-
-fn fmi3CompletedIntegratorStep(
-    c: fmi3Instance,
-    _no_set_fmu_state_prior_to_current_point: fmi3Boolean,
-    enter_event_mode: *mut fmi3Boolean,
-    terminate_simulation: *mut fmi3Boolean,
-) -> fmi3Status {
-    // SAFETY: `c` is NULL or a live instance of M; the flags are NULL or writable.
-    let (inst, enter, terminate) =
-        unsafe { (instance::<M>(c), enter_event_mode.as_mut(), terminate_simulation.as_mut()) };
-    guarded(inst, F, allowed::COMPLETED_INTEGRATOR_STEP, |inst| {
-        inst.require(F, Interface::ModelExchange)?;
-        let enter = need(inst, F, "enterEventMode", enter)?;
-        let terminate = need(inst, F, "terminateSimulation", terminate)?;
-        *enter = inst.completed_integrator_step();
-        *terminate = false;
-        Ok(Status::Ok)
-    })
-}
-
-fn fmi3SetTime(c: fmi3Instance, time: fmi3Float64) -> fmi3Status {
-    // SAFETY: `c` is NULL or a live instance of M.
-    let inst = unsafe { instance::<M>(c) };
-    guarded(inst, F, allowed::SET_TIME, |inst| {
-        inst.require(F, Interface::ModelExchange)?;
-        Ok(inst.set_time(F, time))
-    })
-}
-
-fn fmi3SetContinuousStates(c: fmi3Instance, x: *const fmi3Float64, nx: usize) -> fmi3Status {
-    // SAFETY: `c` is NULL or a live instance of M; `x` holds `nx` elements.
-    let (inst, x) = unsafe { (instance::<M>(c), slice(x, nx)) };
-    guarded(inst, F, allowed::SET_CONTINUOUS_STATES, |inst| {
-        inst.require(F, Interface::ModelExchange)?;
-        let x = need(inst, F, "continuousStates", x)?;
-        Ok(inst.set_continuous_states(F, x))
-    })
-}
-
-fn fmi3GetContinuousStateDerivatives(
-    c: fmi3Instance,
-    derivatives: *mut fmi3Float64,
-    nx: usize,
-) -> fmi3Status {
-    // SAFETY: `c` is NULL or a live instance of M; `derivatives` holds `nx` elements.
-    let (inst, out) = unsafe { (instance::<M>(c), slice_mut(derivatives, nx)) };
-    guarded(inst, F, allowed::GET_CONTINUOUS_STATES, |inst| {
-        inst.require(F, Interface::ModelExchange)?;
-        let out = need(inst, F, "derivatives", out)?;
-        Ok(inst.get_states(F, out, true))
-    })
-}
-
-fn fmi3GetEventIndicators(
-    c: fmi3Instance,
-    _event_indicators: *mut fmi3Float64,
-    ni: usize,
-) -> fmi3Status {
-    // SAFETY: `c` is NULL or a live instance of M.
-    let inst = unsafe { instance::<M>(c) };
-    guarded(inst, F, allowed::GET_CONTINUOUS_STATES, |inst| {
-        inst.require(F, Interface::ModelExchange)?;
-        Ok(inst.get_event_indicators(F, ni))
-    })
-}
-
-fn fmi3GetContinuousStates(c: fmi3Instance, x: *mut fmi3Float64, nx: usize) -> fmi3Status {
-    // SAFETY: `c` is NULL or a live instance of M; `x` holds `nx` elements.
-    let (inst, out) = unsafe { (instance::<M>(c), slice_mut(x, nx)) };
-    guarded(inst, F, allowed::GET_CONTINUOUS_STATES, |inst| {
-        inst.require(F, Interface::ModelExchange)?;
-        let out = need(inst, F, "continuousStates", out)?;
-        Ok(inst.get_states(F, out, false))
-    })
-}
-
-fn fmi3GetNominalsOfContinuousStates(
-    c: fmi3Instance,
-    nominals: *mut fmi3Float64,
-    nx: usize,
-) -> fmi3Status {
-    // SAFETY: `c` is NULL or a live instance of M; `nominals` holds `nx` elements.
-    let (inst, out) = unsafe { (instance::<M>(c), slice_mut(nominals, nx)) };
-    guarded(inst, F, allowed::GET_CONTINUOUS_STATES, |inst| {
-        inst.require(F, Interface::ModelExchange)?;
-        let out = need(inst, F, "nominals", out)?;
-        Ok(inst.get_nominals(F, out))
-    })
-}
-
 fn fmi3GetNumberOfEventIndicators(c: fmi3Instance, n: *mut usize) -> fmi3Status {
     // SAFETY: `c` is NULL or a live instance of M; `n` is NULL or writable.
     let (inst, n) = unsafe { (instance::<M>(c), n.as_mut()) };
@@ -983,5 +677,66 @@ unsafe fn absent<M: Model>(
     let (inst, vrs) = unsafe { (instance::<M>(c), slice(vr, n_vr)) };
     guarded(inst, function, mask, |inst| {
         no_variables_of(inst, function, type_name, vrs)
+    })
+}
+
+/// The arrays of fmi3GetDirectionalDerivative and fmi3GetAdjointDerivative.
+struct Derivative {
+    unknowns: *const fmi3ValueReference,
+    n_unknowns: usize,
+    knowns: *const fmi3ValueReference,
+    n_knowns: usize,
+    seed: *const fmi3Float64,
+    n_seed: usize,
+    sensitivity: *mut fmi3Float64,
+    n_sensitivity: usize,
+}
+
+/// The body of both derivative products: the directional one (J times the
+/// seed: the seed is sized by the knowns, the sensitivity by the unknowns) or
+/// the adjoint one (the seed times J: the other way round).
+///
+/// # Safety
+/// `c` is NULL or a live instance of M; each array is NULL or holds the number
+/// of elements given with it.
+unsafe fn derivative<M: Model>(
+    c: fmi3Instance,
+    function: &'static str,
+    adjoint: bool,
+    a: Derivative,
+) -> fmi3Status {
+    // SAFETY: per the contract.
+    let (inst, unknowns, knowns, seed, out) = unsafe {
+        (
+            instance::<M>(c),
+            slice(a.unknowns, a.n_unknowns),
+            slice(a.knowns, a.n_knowns),
+            slice(a.seed, a.n_seed),
+            slice_mut(a.sensitivity, a.n_sensitivity),
+        )
+    };
+    let (seed_length, sensitivity_length) = if adjoint {
+        (a.n_unknowns, a.n_knowns)
+    } else {
+        (a.n_knowns, a.n_unknowns)
+    };
+    guarded(inst, function, allowed::DERIVATIVES, |inst| {
+        let unknowns = need(inst, function, "unknowns", unknowns)?;
+        let knowns = need(inst, function, "knowns", knowns)?;
+        let seed = need(inst, function, "seed", seed)?;
+        let out = need(inst, function, "sensitivity", out)?;
+        same_length(inst, function, "nSeed", a.n_seed, seed_length)?;
+        same_length(
+            inst,
+            function,
+            "nSensitivity",
+            a.n_sensitivity,
+            sensitivity_length,
+        )?;
+        Ok(if adjoint {
+            inst.adjoint_derivative(function, unknowns, knowns, seed, out)
+        } else {
+            inst.directional_derivative(function, unknowns, knowns, seed, out)
+        })
     })
 }

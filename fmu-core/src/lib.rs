@@ -15,6 +15,7 @@ pub mod boundary;
 mod checks;
 pub mod clock;
 pub mod fmu_states;
+mod function_list;
 pub mod instance;
 pub mod logging;
 pub mod model;
