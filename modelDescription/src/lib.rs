@@ -6,7 +6,8 @@
 //! - the value reference of a variable is its index in the table;
 //! - the FMU runtime (crate `fmi2-export`) takes start values, types,
 //!   causalities and variabilities from it to check and serve get/set calls;
-//! - [`xml::model_description_xml`] writes `modelDescription.xml` from it;
+//! - [`xml::model_description_xml`] writes `modelDescription.xml` from it, for
+//!   FMI 2.0 and FMI 3.0 by one writer;
 //! - [`ModelInfo::guid`] hashes it, so the GUID changes whenever the interface
 //!   changes and the runtime can check the GUID a master passes in;
 //! - [`pack`] zips the XML, the binary and the generated documentation into
@@ -17,7 +18,6 @@ pub mod pack;
 pub mod terminals;
 pub mod units;
 pub mod xml;
-pub mod xml3;
 
 use std::fmt::Write as _;
 
@@ -640,6 +640,7 @@ pub fn format_real(x: f64) -> String {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::pack::FmiVersion;
     use Causality::*;
     use Variability::*;
 
@@ -728,7 +729,7 @@ mod tests {
     #[test]
     fn xml_declares_structure_from_the_table() {
         let m = info(&[U, Y, K, C]);
-        let xml = xml::model_description_xml(&m);
+        let xml = xml::model_description_xml(&m, FmiVersion::V2);
         assert!(xml.contains(&format!("guid=\"{}\"", m.guid())));
         assert!(xml.contains("<Unknown index=\"2\" dependencies=\"1\"/>"));
         assert!(xml.contains("<InitialUnknowns>"));
@@ -739,7 +740,7 @@ mod tests {
     #[test]
     fn fmi3_xml_declares_the_same_table_by_value_reference() {
         let m = info(&[U, Y, K, C]);
-        let xml = xml3::model_description_xml(&m);
+        let xml = xml::model_description_xml(&m, FmiVersion::V3);
         assert!(xml.contains("fmiVersion=\"3.0\""));
         assert!(xml.contains(&format!("instantiationToken=\"{}\"", m.guid())));
         assert!(
@@ -762,7 +763,7 @@ mod tests {
         assert!(xml.contains("<Float64Type name=\"Voltage\""));
         assert!(xml.contains("fmi3Error") && !xml.contains("fmi2"));
         // the FMI 2.0 XML of the same table is unchanged by all this
-        assert!(xml::model_description_xml(&m).contains("fmiVersion=\"2.0\""));
+        assert!(xml::model_description_xml(&m, FmiVersion::V2).contains("fmiVersion=\"2.0\""));
     }
 
     #[test]

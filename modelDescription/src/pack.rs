@@ -5,7 +5,7 @@
 use std::io::Write;
 use std::path::Path;
 
-use crate::{ModelInfo, doc, terminals, xml, xml3};
+use crate::{ModelInfo, doc, terminals, xml};
 
 /// The standard an FMU is packed for: its XML and its platform folder names differ.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -17,10 +17,7 @@ pub enum FmiVersion {
 impl FmiVersion {
     /// The modelDescription.xml of `info` for this standard.
     pub fn model_description_xml(self, info: &ModelInfo) -> String {
-        match self {
-            FmiVersion::V2 => xml::model_description_xml(info),
-            FmiVersion::V3 => xml3::model_description_xml(info),
-        }
+        xml::model_description_xml(info, self)
     }
 
     /// The standard and interfaces, as the documentation page names them.
@@ -288,7 +285,7 @@ mod tests {
         };
         assert_eq!(
             read("modelDescription.xml"),
-            xml::model_description_xml(&INFO)
+            xml::model_description_xml(&INFO, FmiVersion::V2)
         );
         assert_eq!(
             read(&format!(
