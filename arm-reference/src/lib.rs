@@ -13,70 +13,25 @@ use model_description::format_real as g;
 use model_description::{
     Capabilities,
     Causality::{Output, Parameter},
-    DefaultExperiment, EnumItem, EnumType, ModelInfo, Terminal,
+    DefaultExperiment, ModelInfo, Terminal,
     Variability::{Continuous, Fixed},
-    Variable, declare_variables,
+    Variable, declare_enumeration, declare_variables,
     units::*,
 };
 use serde::{Deserialize, Serialize};
 use std::f64::consts::TAU;
 use std::sync::OnceLock;
 
-/// The shape of the set-point.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub enum Shape {
-    Constant = 0,
-    Step = 1,
-    Square = 2,
-    Sine = 3,
-    Smooth = 4,
+declare_enumeration! {
+    /// The shape of the set-point.
+    pub enum Shape;
+    pub const PROFILE = "ReferenceProfile", "Shape of the arm angle set-point";
+    Constant = 0, "constant", "offset + amplitude at all times";
+    Step = 1, "step", "offset, then offset + amplitude from start_time";
+    Square = 2, "square", "offset + amplitude, then offset - amplitude, each half a period";
+    Sine = 3, "sine", "offset + amplitude sin(2 pi (t - start_time) / period)";
+    Smooth = 4, "smooth", "the square wave with minimum-jerk transitions of transition_time";
 }
-
-impl Shape {
-    pub fn from_value(value: i32) -> Option<Shape> {
-        [
-            Shape::Constant,
-            Shape::Step,
-            Shape::Square,
-            Shape::Sine,
-            Shape::Smooth,
-        ]
-        .into_iter()
-        .find(|s| *s as i32 == value)
-    }
-}
-
-pub const PROFILE: EnumType = EnumType {
-    name: "ReferenceProfile",
-    description: "Shape of the arm angle set-point",
-    items: &[
-        EnumItem {
-            name: "constant",
-            value: Shape::Constant as i32,
-            description: "offset + amplitude at all times",
-        },
-        EnumItem {
-            name: "step",
-            value: Shape::Step as i32,
-            description: "offset, then offset + amplitude from start_time",
-        },
-        EnumItem {
-            name: "square",
-            value: Shape::Square as i32,
-            description: "offset + amplitude, then offset - amplitude, each half a period",
-        },
-        EnumItem {
-            name: "sine",
-            value: Shape::Sine as i32,
-            description: "offset + amplitude sin(2 pi (t - start_time) / period)",
-        },
-        EnumItem {
-            name: "smooth",
-            value: Shape::Smooth as i32,
-            description: "the square wave with minimum-jerk transitions of transition_time",
-        },
-    ],
-};
 
 const fn parameter(ty: &'static model_description::RealType, start: f64) -> Variable {
     Variable::real(ty, Parameter, Fixed).start(start)

@@ -3,33 +3,21 @@
 //! Every failure is a message that names the parameter(s) at fault and why,
 //! ready for the FMI logger.
 
+use model_description::declare_enumeration;
 use nalgebra::{Complex, DMatrix};
 use pendulum::Params;
 use state_feedback as sf;
 
-/// The design methods, with the values of the `DesignMethod` enumeration.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub enum Method {
-    PolePlacement = 1,
-    Lqr = 2,
-    Dlqr = 3,
-    Manual = 4,
+declare_enumeration! {
+    /// The design methods, with the values of the `DesignMethod` enumeration.
+    pub enum Method;
+    pub const DESIGN_METHOD = "DesignMethod", "How the state-feedback gain K is chosen";
+    PolePlacement = 1, "pole_placement", "place the closed-loop poles at p1..p4 (Ackermann)";
+    Lqr = 2, "lqr", "continuous-time LQR with Q = diag(q1..q4), R = r";
+    Dlqr = 3, "dlqr", "discrete-time LQR of the zero-order-hold model sampled at sample_period";
+    Manual = 4, "manual", "use manual_K1..manual_K4";
     /// Model predictive control: the DLQR of the prediction period is its unconstrained law.
-    Mpc = 5,
-}
-
-impl Method {
-    pub fn from_value(value: i32) -> Option<Method> {
-        [
-            Method::PolePlacement,
-            Method::Lqr,
-            Method::Dlqr,
-            Method::Manual,
-            Method::Mpc,
-        ]
-        .into_iter()
-        .find(|m| *m as i32 == value)
-    }
+    Mpc = 5, "mpc", "model predictive control: a QP over horizon steps at every sample, |u| <= u_max, soft |theta1 - theta1_ref| <= theta1_max";
 }
 
 /// Everything a design depends on.

@@ -21,7 +21,7 @@
 //!   `diag(kalman_r1, kalman_r2)`.
 
 use fmu_core::Values;
-use model_description::{BaseUnit, RealType, Unit};
+use model_description::{BaseUnit, RealType, Unit, declare_enumeration};
 use nalgebra::{Complex, DMatrix, SMatrix};
 use state_feedback as sf;
 
@@ -53,26 +53,14 @@ pub const ANGLE_VARIANCE: RealType = real_type("AngleVariance", &RAD2);
 /// Gain on the arm error's integral (V/(rad.s)).
 pub const INTEGRAL_GAIN: RealType = real_type("IntegralGain", &V_PER_RAD_S);
 
-/// Which state the control law is fed.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub enum Kind {
-    None = 0,
-    DerivativeFilter = 1,
-    Observer = 2,
-    Kalman = 3,
-}
-
-impl Kind {
-    pub fn from_value(value: i32) -> Option<Kind> {
-        [
-            Kind::None,
-            Kind::DerivativeFilter,
-            Kind::Observer,
-            Kind::Kalman,
-        ]
-        .into_iter()
-        .find(|k| *k as i32 == value)
-    }
+declare_enumeration! {
+    /// Which state the control law is fed.
+    pub enum Kind;
+    pub const ESTIMATOR_KIND = "Estimator", "Which state the control law is fed";
+    None = 0, "none", "the four state inputs as given";
+    DerivativeFilter = 1, "derivative_filter", "measured angles, velocities by the filtered differentiator wc s/(s + wc)";
+    Observer = 2, "observer", "discrete Luenberger observer (current form) on the ZOH model";
+    Kalman = 3, "kalman", "steady-state discrete Kalman filter (current form): LQG";
 }
 
 pub type Matrix4 = SMatrix<f64, 4, 4>;

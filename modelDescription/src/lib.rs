@@ -624,6 +624,56 @@ macro_rules! declare_variables {
     };
 }
 
+/// Declares a Rust enum and the FMI enumeration type whose values it is, from one
+/// list: each item's Rust name, value, FMI name and description. The enum gets
+/// `from_value`, the item of an FMI value.
+///
+/// ```
+/// use model_description::declare_enumeration;
+/// declare_enumeration! {
+///     /// How a tiny model runs.
+///     pub enum Speed;
+///     pub const SPEED = "Speed", "how fast";
+///     Slow = 0, "slow", "one step at a time";
+///     Fast = 1, "fast", "two steps at a time";
+/// }
+/// assert_eq!(Speed::from_value(1), Some(Speed::Fast));
+/// assert_eq!(Speed::from_value(2), None);
+/// assert_eq!(SPEED.items[1].name, "fast");
+/// assert_eq!(SPEED.items[1].value, Speed::Fast as i32);
+/// ```
+#[macro_export]
+macro_rules! declare_enumeration {
+    (
+        $(#[$meta:meta])*
+        $vis:vis enum $enum_name:ident;
+        $type_vis:vis const $type_const:ident = $type_name:literal, $type_description:expr;
+        $( $(#[$item_meta:meta])* $item:ident = $value:literal, $name:literal, $description:expr; )*
+    ) => {
+        $(#[$meta])*
+        #[derive(Clone, Copy, Debug, PartialEq, Eq)]
+        $vis enum $enum_name {
+            $( $(#[$item_meta])* $item = $value, )*
+        }
+
+        impl $enum_name {
+            /// The item whose value is `value`, if one.
+            pub fn from_value(value: i32) -> Option<$enum_name> {
+                [$($enum_name::$item),*].into_iter().find(|item| *item as i32 == value)
+            }
+        }
+
+        #[doc = concat!("The FMI enumeration type `", $type_name, "`: the values of [`", stringify!($enum_name), "`].")]
+        $type_vis const $type_const: $crate::EnumType = $crate::EnumType {
+            name: $type_name,
+            description: $type_description,
+            items: &[$(
+                $crate::EnumItem { name: $name, value: $value, description: $description },
+            )*],
+        };
+    };
+}
+
 /// Formats a Real for XML (`xs:double`): shortest round-trip digits, `INF`/`-INF`/`NaN`.
 pub fn format_real(x: f64) -> String {
     if x.is_nan() {
