@@ -9,17 +9,18 @@
 //!   single-threaded closed loop bit for bit;
 //! - a crafted serialized state whose sample counter would overflow is refused.
 //!
-//! The functions are called through `conformance_rust_importer::Api::of`,
+//! The functions are called through `test_kit::Api::of`,
 //! which calls `fmi2_export::c_api` exactly as the exported functions of the
 //! FMU binary do (the exports themselves live in the cdylib crate).
 
-use conformance_rust_importer::{
-    Api, CountingAllocator, LoopRefs, Pair, Slave, assert_bit_identical, counts, fmi2Status, ok,
-};
 use fmu_core::snapshot::{self, Body};
-use rotary_inverted_pendulum::{INFO as PLANT_INFO, Plant, Var as P};
+use rotary_inverted_pendulum::Plant;
 use state_feedback_controller::design::Method;
 use state_feedback_controller::{Controller, INFO, SavedController, Var};
+use test_kit::{
+    Api, CountingAllocator, Pair, Slave, assert_bit_identical, fmi2Status, lifecycles_leak_nothing,
+    ok,
+};
 
 #[global_allocator]
 static ALLOCATOR: CountingAllocator = CountingAllocator;
@@ -40,22 +41,6 @@ const CYCLES: usize = 1000;
 const STEPS: usize = 100;
 /// The step at which each cycle takes its snapshot, to come back to it.
 const SNAPSHOT: usize = 90;
-
-fn pair() -> Pair {
-    Pair {
-        plant: Api::of::<Plant>(),
-        plant_guid: PLANT_INFO.guid(),
-        controller: Api::of::<Controller>(),
-        controller_guid: INFO.guid(),
-        refs: LoopRefs {
-            plant_x: [P::theta1, P::theta2, P::omega1, P::omega2].map(|v| v as u32),
-            plant_u: P::u as u32,
-            controller_x: INPUTS,
-            controller_u: Var::u as u32,
-        },
-        plant_x0: [P::theta1_0, P::theta2_0, P::omega1_0, P::omega2_0].map(|v| v as u32),
-    }
-}
 
 /// A measured state that decays like a regulated pendulum.
 fn measurement(k: usize) -> [f64; 4] {
@@ -128,44 +113,12 @@ fn a_thousand_lifecycles_leak_nothing() {
     let api = Api::of::<Controller>();
     let guid = INFO.guid();
     let mut buffer = Vec::new();
-    let mut allocations = Vec::with_capacity(CYCLES);
-
-    // Warm-up: one-time allocations (the buffer's capacity, lazily initialized
-    // statics, if any) happen here.
-    let before_warm_up = counts();
-    let [direct, again] = cycle(&api, &guid, design_of(0), &mut buffer);
-    let baseline = counts();
-    assert_eq!(direct.map(f64::to_bits), again.map(f64::to_bits));
-
-    for i in 1..CYCLES {
-        let design = design_of(i);
-        let start = counts();
-        let [direct, again] = cycle(&api, &guid, design, &mut buffer);
-        let end = counts();
-        assert_eq!(
-            (end.live_bytes, end.live_blocks),
-            (baseline.live_bytes, baseline.live_blocks),
-            "cycle {i} ({design:?}): live bytes and blocks differ from the baseline after the \
-             warm-up"
-        );
-        assert_eq!(
-            direct.map(f64::to_bits),
-            again.map(f64::to_bits),
-            "cycle {i} ({design:?}): the run resumed from the deserialized snapshot differs"
-        );
-        assert!(direct.iter().all(|y| y.is_finite()), "{direct:?}");
-        allocations.push((design, end.allocations - start.allocations));
-    }
-
-    // Negative control: the counters do see the FMU's own allocations.
-    let mut controller = Slave::instantiate(&api, "controller", &guid).expect("fmi2Instantiate");
-    let snapshot = controller.get_state();
-    let held = counts();
-    controller.free_state(snapshot);
-    drop(controller);
-    assert!(held.live_bytes > baseline.live_bytes && held.live_blocks > baseline.live_blocks);
-    assert_eq!(counts().live_bytes, baseline.live_bytes);
-
+    let label = |i| format!("cycle {i} ({:?})", design_of(i));
+    let leaks = lifecycles_leak_nothing(CYCLES, &api, &guid, label, |i| {
+        let runs = cycle(&api, &guid, design_of(i), &mut buffer);
+        assert!(runs[0].iter().all(|y| y.is_finite()), "{:?}", runs[0]);
+        runs
+    });
     let per_design: Vec<String> = [
         Method::PolePlacement,
         Method::Lqr,
@@ -174,9 +127,9 @@ fn a_thousand_lifecycles_leak_nothing() {
     ]
     .iter()
     .map(|&m| {
-        let n: Vec<u64> = allocations
-            .iter()
-            .filter(|(d, _)| *d == m)
+        let n: Vec<u64> = (1..CYCLES)
+            .zip(&leaks.allocations)
+            .filter(|(i, _)| design_of(*i) == m)
             .map(|(_, n)| *n)
             .collect();
         format!(
@@ -192,11 +145,11 @@ fn a_thousand_lifecycles_leak_nothing() {
          cycles of {} steps each; warm-up kept {} bytes in {} blocks (the host's buffer of {} \
          bytes); then live bytes and blocks back to the baseline after every cycle; \
          allocations per cycle: {}; serialized state {} bytes",
-        held.live_bytes - baseline.live_bytes,
-        held.live_blocks - baseline.live_blocks,
+        leaks.instance_with_a_state.0,
+        leaks.instance_with_a_state.1,
         STEPS + STEPS - SNAPSHOT,
-        baseline.live_bytes - before_warm_up.live_bytes,
-        baseline.live_blocks - before_warm_up.live_blocks,
+        leaks.warm_up.0,
+        leaks.warm_up.1,
         buffer.capacity(),
         per_design.join(", "),
         buffer.len(),
@@ -205,7 +158,7 @@ fn a_thousand_lifecycles_leak_nothing() {
 
 #[test]
 fn eight_threads_reproduce_one_thread_bit_for_bit() {
-    let pair = pair();
+    let pair = Pair::of::<Plant, Controller>();
     let n = 2000;
     let single = pair.run(X0, H, n);
     let runs = pair.run_in_threads(8, X0, H, n);

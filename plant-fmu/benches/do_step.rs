@@ -1,16 +1,14 @@
 //! Baseline figures for the plant: the right-hand side, and one fmi2DoStep
-//! (the exported function, from `fmi2_export::c_api`) at 1 ms and 10 ms
+//! (the exported function, from `fmi2_export::c_api` through `test_kit`) at 1 ms and 10 ms
 //! communication steps.
 //! `cargo bench -p plant-fmu` prints them (median of repeated runs).
 
-use std::ffi::{CString, c_void};
 use std::hint::black_box;
 use std::time::Instant;
 
-use fmi2_export::c_api as fmi;
-use fmi2_export::ffi::{fmi2CallbackFunctions, fmi2Status};
 use pendulum::{Params, State};
 use rotary_inverted_pendulum::{INFO, Plant, Var};
+use test_kit::{Api, Slave, ok};
 
 fn median(mut samples: Vec<f64>) -> f64 {
     samples.sort_by(f64::total_cmp);
@@ -39,54 +37,23 @@ fn bench_rhs() {
 }
 
 /// Simulates `stop` seconds of the fall from theta2 = 0.1 in steps of `h`;
-/// returns the wall time per fmi2DoStep.
+/// returns the wall time per fmi2DoStep (with one fmi2GetReal, as a master's).
 fn time_do_step(h: f64, stop: f64) -> f64 {
-    let callbacks = fmi2CallbackFunctions {
-        logger: None,
-        allocate_memory: None,
-        free_memory: None,
-        step_finished: None,
-        component_environment: std::ptr::null_mut::<c_void>(),
-    };
-    let name = CString::new("bench").unwrap();
-    let guid = CString::new(INFO.guid()).unwrap();
-    unsafe {
-        let c = fmi::fmi2Instantiate::<Plant>(
-            name.as_ptr(),
-            1,
-            guid.as_ptr(),
-            std::ptr::null(),
-            &callbacks,
-            0,
-            0,
-        );
-        assert!(!c.is_null());
-        assert_eq!(
-            fmi::fmi2SetupExperiment::<Plant>(c, 0, 0.0, 0.0, 0, 0.0),
-            fmi2Status::fmi2OK
-        );
-        assert_eq!(
-            fmi::fmi2EnterInitializationMode::<Plant>(c),
-            fmi2Status::fmi2OK
-        );
-        assert_eq!(
-            fmi::fmi2ExitInitializationMode::<Plant>(c),
-            fmi2Status::fmi2OK
-        );
-        let steps = (stop / h).round() as usize;
-        let vr = [Var::theta2 as u32];
-        let mut theta2 = [0.0];
-        let start = Instant::now();
-        for k in 0..steps {
-            let status = fmi::fmi2DoStep::<Plant>(c, k as f64 * h, h, 1);
-            assert_eq!(status, fmi2Status::fmi2OK);
-            fmi::fmi2GetReal::<Plant>(c, vr.as_ptr(), 1, theta2.as_mut_ptr());
-        }
-        let per_step = start.elapsed().as_secs_f64() / steps as f64;
-        black_box(theta2);
-        fmi::fmi2FreeInstance::<Plant>(c);
-        per_step
+    let api = Api::of::<Plant>();
+    let mut plant = Slave::instantiate(&api, "bench", &INFO.guid()).expect("fmi2Instantiate");
+    plant.setup_and_enter_initialization(0.0);
+    ok(plant.exit_initialization(), "fmi2ExitInitializationMode");
+    let steps = (stop / h).round() as usize;
+    let vr = [Var::theta2 as u32];
+    let mut theta2 = [0.0];
+    let start = Instant::now();
+    for k in 0..steps {
+        ok(plant.try_do_step(k as f64 * h, h), "fmi2DoStep");
+        ok(plant.try_get_real(&vr, &mut theta2), "fmi2GetReal");
     }
+    let per_step = start.elapsed().as_secs_f64() / steps as f64;
+    black_box(theta2);
+    per_step
 }
 
 fn main() {

@@ -5,24 +5,22 @@
 //!   each, leak no memory (a counting global allocator checks that the live
 //!   bytes and blocks of the test thread are back at their baseline after
 //!   every cycle);
-//! - 8 threads, each with its own plant and controller, reproduce a
-//!   single-threaded closed loop bit for bit.
+//! - a deserialized state keeps the run's parameters.
 //!
-//! The functions are called through `conformance_rust_importer::Api::of`,
+//! (That 8 threads, each with its own plant and controller, reproduce a
+//! single-threaded closed loop bit for bit is the controller's lifecycle test.)
+//!
+//! The functions are called through `test_kit::Api::of`,
 //! which calls `fmi2_export::c_api` exactly as the exported functions of the
 //! FMU binary do (the exports themselves live in the cdylib crate).
 
-use conformance_rust_importer::{
-    Api, CountingAllocator, LoopRefs, Pair, Slave, assert_bit_identical, counts, fmi2Status, ok,
-};
 use rotary_inverted_pendulum::{INFO, Plant, Var};
-use state_feedback_controller::{Controller, INFO as CONTROLLER_INFO, Var as C};
+use test_kit::{Api, CountingAllocator, Slave, counts, fmi2Status, lifecycles_leak_nothing, ok};
 
 #[global_allocator]
 static ALLOCATOR: CountingAllocator = CountingAllocator;
 
 const H: f64 = 1e-3;
-const X0: [f64; 4] = [0.0, 0.1, 0.0, 0.0];
 const STATE: [u32; 4] = [
     Var::theta1 as u32,
     Var::theta2 as u32,
@@ -36,22 +34,6 @@ const CYCLES: usize = 1000;
 const STEPS: usize = 100;
 /// The step at which each cycle takes its snapshot, to come back to it.
 const SNAPSHOT: usize = 90;
-
-fn pair() -> Pair {
-    Pair {
-        plant: Api::of::<Plant>(),
-        plant_guid: INFO.guid(),
-        controller: Api::of::<Controller>(),
-        controller_guid: CONTROLLER_INFO.guid(),
-        refs: LoopRefs {
-            plant_x: STATE,
-            plant_u: Var::u as u32,
-            controller_x: [C::theta1, C::theta2, C::omega1, C::omega2].map(|v| v as u32),
-            controller_u: C::u as u32,
-        },
-        plant_x0: [Var::theta1_0, Var::theta2_0, Var::omega1_0, Var::omega2_0].map(|v| v as u32),
-    }
-}
 
 /// Steps `from..to` under u = -K x; returns the final state.
 fn steps(plant: &mut Slave, from: usize, to: usize) -> [f64; 4] {
@@ -84,78 +66,41 @@ fn a_thousand_lifecycles_leak_nothing() {
     let api = Api::of::<Plant>();
     let guid = INFO.guid();
     let mut buffer = Vec::new();
-    let mut allocations = Vec::with_capacity(CYCLES);
-
-    // Warm-up: one-time allocations (the buffer's capacity, lazily initialized
-    // statics, if any) happen here.
-    let before_warm_up = counts();
-    let [direct, again] = cycle(&api, &guid, &mut buffer);
-    let baseline = counts();
-    assert_eq!(direct.map(f64::to_bits), again.map(f64::to_bits));
-    assert!(
-        direct[1].abs() < 0.1,
-        "u = -K x keeps the pendulum up: {direct:?}"
+    let mut warm_up = [0.0; 4];
+    let leaks = lifecycles_leak_nothing(
+        CYCLES,
+        &api,
+        &guid,
+        |i| format!("cycle {i}"),
+        |i| {
+            let runs = cycle(&api, &guid, &mut buffer);
+            if i == 0 {
+                warm_up = runs[0];
+            }
+            runs
+        },
     );
-
-    for i in 1..CYCLES {
-        let start = counts();
-        let [direct, again] = cycle(&api, &guid, &mut buffer);
-        let end = counts();
-        assert_eq!(
-            (end.live_bytes, end.live_blocks),
-            (baseline.live_bytes, baseline.live_blocks),
-            "cycle {i}: live bytes and blocks differ from the baseline after the warm-up"
-        );
-        assert_eq!(
-            direct.map(f64::to_bits),
-            again.map(f64::to_bits),
-            "cycle {i}: the run resumed from the deserialized snapshot differs"
-        );
-        allocations.push(end.allocations - start.allocations);
-    }
-    // Negative control: the counters do see the FMU's own allocations.
-    let mut plant = Slave::instantiate(&api, "plant", &guid).expect("fmi2Instantiate");
-    let snapshot = plant.get_state();
-    let held = counts();
-    plant.free_state(snapshot);
-    drop(plant);
-    assert!(held.live_bytes > baseline.live_bytes && held.live_blocks > baseline.live_blocks);
-    assert_eq!(counts().live_bytes, baseline.live_bytes);
-
+    assert!(
+        warm_up[1].abs() < 0.1,
+        "u = -K x keeps the pendulum up: {warm_up:?}"
+    );
     let (min, max) = (
-        allocations.iter().min().unwrap(),
-        allocations.iter().max().unwrap(),
+        leaks.allocations.iter().min().unwrap(),
+        leaks.allocations.iter().max().unwrap(),
     );
     println!(
         "plant: an instance with one snapshot holds {} bytes in {} blocks; {CYCLES} cycles \
          of {} steps each; warm-up kept {} bytes in {} blocks (the host's buffer of {} bytes); \
          then live bytes and blocks back to the baseline after every cycle; {min}..={max} \
          allocations per cycle; serialized state {} bytes",
-        held.live_bytes - baseline.live_bytes,
-        held.live_blocks - baseline.live_blocks,
+        leaks.instance_with_a_state.0,
+        leaks.instance_with_a_state.1,
         STEPS + STEPS - SNAPSHOT,
-        baseline.live_bytes - before_warm_up.live_bytes,
-        baseline.live_blocks - before_warm_up.live_blocks,
+        leaks.warm_up.0,
+        leaks.warm_up.1,
         buffer.capacity(),
         buffer.len(),
     );
-}
-
-#[test]
-fn eight_threads_reproduce_one_thread_bit_for_bit() {
-    let pair = pair();
-    let n = 2000;
-    let single = pair.run(X0, H, n);
-    let runs = pair.run_in_threads(8, X0, H, n);
-    for (i, run) in runs.iter().enumerate() {
-        assert_bit_identical(&single, run, &format!("thread {i}"));
-    }
-    let x = single.trajectory.x[n];
-    assert!(
-        x.iter().all(|v| v.abs() < 1e-2),
-        "balanced after 2 s: {x:?}"
-    );
-    println!("plant + controller, 2 s: 8 threads bit-identical to one thread (x(2 s) = {x:?})");
 }
 
 /// Regression test: a state restored by fmi2DeSerializeFMUstate continues

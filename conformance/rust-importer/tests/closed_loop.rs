@@ -17,14 +17,12 @@ use std::path::{Path, PathBuf};
 use std::process::Command;
 use std::sync::OnceLock;
 
-use conformance_rust_importer::{
-    Api, CoSim, LoopRefs, Pair, Run, Trajectory, closed_loop, workspace_root,
-};
 use fmi::fmi2::import::Fmi2Import;
 use fmi::fmi2::instance::{CoSimulation, Common, InstanceCS};
 use fmi::traits::{FmiImport, FmiInstance};
-use rotary_inverted_pendulum::{INFO as PLANT_INFO, Plant, Var as P};
-use state_feedback_controller::{Controller, INFO as CONTROLLER_INFO, Var as C};
+use rotary_inverted_pendulum::{INFO as PLANT_INFO, Plant};
+use state_feedback_controller::{Controller, INFO as CONTROLLER_INFO};
+use test_kit::{CoSim, LoopRefs, Pair, Run, Trajectory, closed_loop, workspace_root};
 
 const H: f64 = 1e-3;
 const STEPS: usize = 10_000;
@@ -53,19 +51,7 @@ fn import(name: &str) -> Fmi2Import {
 }
 
 fn in_process() -> Pair {
-    Pair {
-        plant: Api::of::<Plant>(),
-        plant_guid: PLANT_INFO.guid(),
-        controller: Api::of::<Controller>(),
-        controller_guid: CONTROLLER_INFO.guid(),
-        refs: LoopRefs {
-            plant_x: [P::theta1, P::theta2, P::omega1, P::omega2].map(|v| v as u32),
-            plant_u: P::u as u32,
-            controller_x: [C::theta1, C::theta2, C::omega1, C::omega2].map(|v| v as u32),
-            controller_u: C::u as u32,
-        },
-        plant_x0: [P::theta1_0, P::theta2_0, P::omega1_0, P::omega2_0].map(|v| v as u32),
-    }
+    Pair::of::<Plant, Controller>()
 }
 
 /// A value reference by name, from the modelDescription.xml that rust-fmi parsed.

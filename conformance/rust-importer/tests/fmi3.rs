@@ -6,13 +6,13 @@
 
 use std::path::PathBuf;
 
-use conformance_rust_importer::{Api, CoSim, LoopRefs, Pair, closed_loop, workspace_root};
 use fmi::fmi3::import::Fmi3Import;
 use fmi::fmi3::instance::InstanceCS;
 use fmi::fmi3::{CoSimulation, Common, Fmi3Model, GetSet, ModelExchange};
 use fmi::traits::{FmiImport, FmiInstance};
-use rotary_inverted_pendulum::{INFO as PLANT_INFO, Plant, Var as P};
-use state_feedback_controller::{Controller, INFO as CONTROLLER_INFO, Var as C};
+use rotary_inverted_pendulum::{INFO as PLANT_INFO, Plant};
+use state_feedback_controller::{Controller, INFO as CONTROLLER_INFO};
+use test_kit::{CoSim, LoopRefs, Pair, closed_loop, workspace_root};
 
 const H: f64 = 1e-3;
 const STEPS: usize = 10_000;
@@ -158,20 +158,7 @@ fn the_fmi3_closed_loop_through_rust_fmi_equals_the_fmi2_one_in_process() {
     }
     let fmi3 = closed_loop(&mut plant, &mut controller, &refs, H, STEPS);
 
-    let fmi2 = Pair {
-        plant: Api::of::<Plant>(),
-        plant_guid: PLANT_INFO.guid(),
-        controller: Api::of::<Controller>(),
-        controller_guid: CONTROLLER_INFO.guid(),
-        refs: LoopRefs {
-            plant_x: [P::theta1, P::theta2, P::omega1, P::omega2].map(|v| v as u32),
-            plant_u: P::u as u32,
-            controller_x: [C::theta1, C::theta2, C::omega1, C::omega2].map(|v| v as u32),
-            controller_u: C::u as u32,
-        },
-        plant_x0: [P::theta1_0, P::theta2_0, P::omega1_0, P::omega2_0].map(|v| v as u32),
-    }
-    .run(X0, H, STEPS);
+    let fmi2 = Pair::of::<Plant, Controller>().run(X0, H, STEPS);
     assert_eq!(
         fmi3.first_bit_difference(&fmi2.trajectory),
         None,
