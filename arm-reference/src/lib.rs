@@ -75,19 +75,9 @@ pub const INFO: ModelInfo = ModelInfo {
                   constant, step, square wave, sine or minimum-jerk square wave",
     version: env!("CARGO_PKG_VERSION"),
     variables: VARIABLES,
-    default_experiment: DefaultExperiment {
-        start_time: 0.0,
-        stop_time: 10.0,
-        tolerance: None,
-        step_size: 1e-3,
-    },
-    capabilities: Capabilities {
-        model_exchange: false,
-        can_handle_variable_communication_step_size: true,
-        can_get_and_set_fmu_state: true,
-        can_serialize_fmu_state: true,
-        provides_directional_derivative: false,
-    },
+    // The paper's experiment: 10 s, sampled at 1 kHz.
+    default_experiment: DefaultExperiment::to(10.0, 1e-3),
+    capabilities: Capabilities::CO_SIMULATION,
     terminals: TERMINALS,
     documentation: include_str!("../documentation.html"),
 };
@@ -287,16 +277,7 @@ mod tests {
         }
     }
 
-    #[test]
-    fn the_table_obeys_the_fmi_rules() {
-        INFO.check().unwrap();
-    }
-
-    #[test]
-    fn the_reference_shows_the_current_variable_table() {
-        let reference = include_str!("../../docs/reference.md");
-        model_description::doc::reference_table_is_current(reference, &INFO).unwrap();
-    }
+    model_description::table_tests!(INFO, include_str!("../../docs/reference.md"));
 
     #[test]
     fn square_alternates_each_half_period_after_the_start() {

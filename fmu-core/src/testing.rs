@@ -3,9 +3,7 @@
 
 use std::sync::OnceLock;
 
-use model_description::{
-    Capabilities, Causality::*, DefaultExperiment, ModelInfo, Variability::*, Variable, units,
-};
+use model_description::{Causality::*, ModelInfo, Variability::*, Variable, units};
 
 use crate::{Experiment, Logger, Model, ModelError, StepError, Values};
 
@@ -17,26 +15,8 @@ const VARIABLES: &[Variable] = &[
 ];
 
 pub const INFO: ModelInfo = ModelInfo {
-    model_name: "Panicking",
-    model_identifier: "Panicking",
     description: "panics in a step when panic_at_step != 0",
-    version: "1",
-    variables: VARIABLES,
-    default_experiment: DefaultExperiment {
-        start_time: 0.0,
-        stop_time: 1.0,
-        tolerance: None,
-        step_size: 0.1,
-    },
-    capabilities: Capabilities {
-        model_exchange: false,
-        can_handle_variable_communication_step_size: true,
-        can_get_and_set_fmu_state: true,
-        can_serialize_fmu_state: true,
-        provides_directional_derivative: false,
-    },
-    terminals: &[],
-    documentation: "",
+    ..ModelInfo::new("Panicking", VARIABLES)
 };
 
 /// A model whose step panics while its input `panic_at_step` is not 0: what the

@@ -379,6 +379,18 @@ pub struct DefaultExperiment {
     pub step_size: f64,
 }
 
+impl DefaultExperiment {
+    /// From 0 to `stop_time` in steps of `step_size`, at the model's own tolerance.
+    pub const fn to(stop_time: f64, step_size: f64) -> DefaultExperiment {
+        DefaultExperiment {
+            start_time: 0.0,
+            stop_time,
+            tolerance: None,
+            step_size,
+        }
+    }
+}
+
 /// Capability flags of the interfaces (the others are fixed by the glue: no
 /// asynchronous steps, no input interpolation, Rust's own allocator).
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -389,6 +401,18 @@ pub struct Capabilities {
     pub can_get_and_set_fmu_state: bool,
     pub can_serialize_fmu_state: bool,
     pub provides_directional_derivative: bool,
+}
+
+impl Capabilities {
+    /// Co-Simulation with any communication step, FMU states got, set and
+    /// serialized; no Model Exchange, no directional derivatives.
+    pub const CO_SIMULATION: Capabilities = Capabilities {
+        model_exchange: false,
+        can_handle_variable_communication_step_size: true,
+        can_get_and_set_fmu_state: true,
+        can_serialize_fmu_state: true,
+        provides_directional_derivative: false,
+    };
 }
 
 /// Everything about one FMU that is not a variable.
@@ -420,6 +444,25 @@ impl std::fmt::Display for TableError {
 impl std::error::Error for TableError {}
 
 impl ModelInfo {
+    /// A model named `name` (its identifier too) with these variables, version
+    /// "1", the default experiment from 0 to 1 s in steps of 0.1 s,
+    /// [`Capabilities::CO_SIMULATION`], and no description, terminals or
+    /// documentation. A model states what differs from these with
+    /// `ModelInfo { field: value, ..ModelInfo::new(name, variables) }`.
+    pub const fn new(name: &'static str, variables: &'static [Variable]) -> ModelInfo {
+        ModelInfo {
+            model_name: name,
+            model_identifier: name,
+            description: "",
+            version: "1",
+            variables,
+            default_experiment: DefaultExperiment::to(1.0, 0.1),
+            capabilities: Capabilities::CO_SIMULATION,
+            terminals: &[],
+            documentation: "",
+        }
+    }
+
     /// Index (= value reference) of the variable with this name.
     pub fn index_of(&self, name: &str) -> Option<usize> {
         self.variables.iter().position(|v| v.name == name)
@@ -674,6 +717,24 @@ macro_rules! declare_enumeration {
     };
 }
 
+/// The tests every model's table gets: it obeys the FMI rules ([`ModelInfo::check`]),
+/// and `reference` (the text of docs/reference.md, given as `include_str!(..)` from
+/// the calling file) shows it as it is ([`doc::reference_table_is_current`]).
+#[macro_export]
+macro_rules! table_tests {
+    ($info:expr, $reference:expr) => {
+        #[test]
+        fn the_table_obeys_the_fmi_rules() {
+            $info.check().unwrap();
+        }
+
+        #[test]
+        fn the_reference_shows_the_current_variable_table() {
+            $crate::doc::reference_table_is_current($reference, &$info).unwrap();
+        }
+    };
+}
+
 /// Formats a Real for XML (`xs:double`): shortest round-trip digits, `INF`/`-INF`/`NaN`.
 pub fn format_real(x: f64) -> String {
     if x.is_nan() {
@@ -696,28 +757,7 @@ mod tests {
 
     fn info(variables: &[Variable]) -> ModelInfo {
         let variables: &'static [Variable] = Box::leak(variables.to_vec().into_boxed_slice());
-        ModelInfo {
-            model_name: "M",
-            model_identifier: "M",
-            description: "",
-            version: "1",
-            variables,
-            default_experiment: DefaultExperiment {
-                start_time: 0.0,
-                stop_time: 1.0,
-                tolerance: None,
-                step_size: 0.1,
-            },
-            capabilities: Capabilities {
-                model_exchange: false,
-                can_handle_variable_communication_step_size: true,
-                can_get_and_set_fmu_state: true,
-                can_serialize_fmu_state: true,
-                provides_directional_derivative: false,
-            },
-            terminals: &[],
-            documentation: "",
-        }
+        ModelInfo::new("M", variables)
     }
 
     const U: Variable = Variable::real(&units::VOLTAGE, Input, Continuous)

@@ -225,7 +225,7 @@ pub fn cli(info: &ModelInfo) -> std::process::ExitCode {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::{Capabilities, DefaultExperiment, ModelInfo, Variable, units};
+    use crate::{Capabilities, ModelInfo, Variable, units};
     use std::io::Read;
 
     const VARIABLES: &[Variable] = &[Variable::real(
@@ -237,26 +237,13 @@ mod tests {
     .named("u")];
 
     const INFO: ModelInfo = ModelInfo {
-        model_name: "Tiny",
-        model_identifier: "Tiny",
-        description: "",
-        version: "1",
-        variables: VARIABLES,
-        default_experiment: DefaultExperiment {
-            start_time: 0.0,
-            stop_time: 1.0,
-            tolerance: None,
-            step_size: 0.1,
-        },
         capabilities: Capabilities {
-            model_exchange: false,
-            can_handle_variable_communication_step_size: true,
             can_get_and_set_fmu_state: false,
             can_serialize_fmu_state: false,
-            provides_directional_derivative: false,
+            ..Capabilities::CO_SIMULATION
         },
-        terminals: &[],
         documentation: "<p>equations</p>",
+        ..ModelInfo::new("Tiny", VARIABLES)
     };
 
     #[test]

@@ -3,16 +3,7 @@
 
 use super::*;
 
-#[test]
-fn the_table_obeys_the_fmi_rules() {
-    INFO.check().unwrap();
-}
-
-#[test]
-fn the_reference_shows_the_current_variable_table() {
-    let reference = include_str!("../../docs/reference.md");
-    model_description::doc::reference_table_is_current(reference, &INFO).unwrap();
-}
+model_description::table_tests!(INFO, include_str!("../../docs/reference.md"));
 
 #[test]
 fn start_values_are_the_papers() {

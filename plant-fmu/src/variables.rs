@@ -170,18 +170,12 @@ pub const INFO: ModelInfo = ModelInfo {
                   nonlinear Euler-Lagrange model (Kamarudin et al., IJIE 16(5), 2024)",
     version: env!("CARGO_PKG_VERSION"),
     variables: VARIABLES,
-    default_experiment: DefaultExperiment {
-        start_time: 0.0,
-        stop_time: 10.0,
-        tolerance: None,
-        step_size: 1e-3,
-    },
+    // The paper's experiment: 10 s, sampled at 1 kHz.
+    default_experiment: DefaultExperiment::to(10.0, 1e-3),
     capabilities: Capabilities {
         model_exchange: true,
-        can_handle_variable_communication_step_size: true,
-        can_get_and_set_fmu_state: true,
-        can_serialize_fmu_state: true,
         provides_directional_derivative: true,
+        ..Capabilities::CO_SIMULATION
     },
     terminals: TERMINALS,
     documentation: include_str!("../documentation.html"),
