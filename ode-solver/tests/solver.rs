@@ -8,21 +8,9 @@ use ode_solver::{DormandPrince, SolverError, Stats};
 type V1 = SVector<f64, 1>;
 type V2 = SVector<f64, 2>;
 
-/// SplitMix64, so the tests need no dependencies.
-struct Rng(u64);
-
-impl Rng {
-    fn next_u64(&mut self) -> u64 {
-        self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
-        let mut z = self.0;
-        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-        z ^ (z >> 31)
-    }
-    fn uniform(&mut self, lo: f64, hi: f64) -> f64 {
-        let unit = (self.next_u64() >> 11) as f64 / (1u64 << 53) as f64;
-        lo + (hi - lo) * unit
-    }
+/// Uniform in [lo, hi), from a generator of fixed seed, so every run tests the same cases.
+fn uniform(rng: &mut fastrand::Rng, lo: f64, hi: f64) -> f64 {
+    lo + (hi - lo) * rng.f64()
 }
 
 fn decay(_t: f64, y: &V1) -> V1 {
@@ -44,16 +32,16 @@ fn bits<const N: usize>(v: &SVector<f64, N>) -> [u64; N] {
 
 #[test]
 fn lands_exactly_on_t1_and_never_evaluates_outside() {
-    let mut rng = Rng(11);
+    let mut rng = fastrand::Rng::with_seed(11);
     for i in 0..2000 {
-        let t0 = rng.uniform(-1e3, 1e3);
-        let len = 10f64.powf(rng.uniform(-9.0, 2.0));
+        let t0 = uniform(&mut rng, -1e3, 1e3);
+        let len = 10f64.powf(uniform(&mut rng, -9.0, 2.0));
         let t1 = t0 + len;
-        let tol = 10f64.powf(rng.uniform(-12.0, -4.0));
+        let tol = 10f64.powf(uniform(&mut rng, -12.0, -4.0));
         let mut s = DormandPrince::<2>::new(tol, tol);
         if i % 2 == 1 {
             // A carried step, bigger or smaller than the interval.
-            s.set_h_next(len * rng.uniform(0.01, 3.0));
+            s.set_h_next(len * uniform(&mut rng, 0.01, 3.0));
         }
         let (lo, hi, last) = (
             Cell::new(f64::INFINITY),

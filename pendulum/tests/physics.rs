@@ -2,21 +2,13 @@
 
 use pendulum::{Matrix2, Matrix4, Params, State, Vector4};
 
-/// A small deterministic generator (SplitMix64), so the tests need no dependencies.
-struct Rng(u64);
+/// Random states and parameters, from a generator of fixed seed (fastrand), so every
+/// run tests the same cases.
+struct Rng(fastrand::Rng);
 
 impl Rng {
-    fn next_u64(&mut self) -> u64 {
-        self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
-        let mut z = self.0;
-        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-        z ^ (z >> 31)
-    }
-    /// Uniform in [lo, hi).
     fn uniform(&mut self, lo: f64, hi: f64) -> f64 {
-        let unit = (self.next_u64() >> 11) as f64 / (1u64 << 53) as f64;
-        lo + (hi - lo) * unit
+        lo + (hi - lo) * self.0.f64()
     }
     fn state(&mut self) -> State {
         State::new(
@@ -152,7 +144,7 @@ fn default_is_paper_table_2() {
 
 #[test]
 fn derivatives_match_the_spec_formulas() {
-    let mut rng = Rng(1);
+    let mut rng = Rng(fastrand::Rng::with_seed(1));
     for i in 0..1000 {
         let p = if i % 2 == 0 {
             Params::PAPER
@@ -203,7 +195,7 @@ fn motor_and_energy_helpers() {
 
 #[test]
 fn energy_is_conserved_without_loss_or_input() {
-    let mut rng = Rng(2);
+    let mut rng = Rng(fastrand::Rng::with_seed(2));
     let mut worst = 0.0f64;
     for i in 0..2000 {
         let mut p = if i % 2 == 0 {
@@ -227,7 +219,7 @@ fn energy_is_conserved_without_loss_or_input() {
 
 #[test]
 fn energy_balance_with_back_emf_friction_and_input() {
-    let mut rng = Rng(3);
+    let mut rng = Rng(fastrand::Rng::with_seed(3));
     for i in 0..2000 {
         let p = if i % 3 == 0 {
             with_friction()
@@ -376,7 +368,7 @@ fn jacobian_equals_linearize_upright_at_rest() {
 
 #[test]
 fn jacobian_matches_finite_differences_at_random_states() {
-    let mut rng = Rng(4);
+    let mut rng = Rng(fastrand::Rng::with_seed(4));
     let mut worst = 0.0f64;
     for i in 0..300 {
         let p = match i % 3 {

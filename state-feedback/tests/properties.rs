@@ -7,21 +7,13 @@ use state_feedback::{
     rank, z_to_s,
 };
 
-/// SplitMix64: a tiny, fixed-seed generator so the random systems are the same on every run.
-struct Rng(u64);
+/// Random systems, from a generator of fixed seed (fastrand), so they are the same on every run.
+struct Rng(fastrand::Rng);
 
 impl Rng {
-    fn next_u64(&mut self) -> u64 {
-        self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
-        let mut z = self.0;
-        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-        z ^ (z >> 31)
-    }
     /// Uniform in [lo, hi).
     fn uniform(&mut self, lo: f64, hi: f64) -> f64 {
-        let unit = (self.next_u64() >> 11) as f64 / (1u64 << 53) as f64;
-        lo + (hi - lo) * unit
+        lo + (hi - lo) * self.0.f64()
     }
     fn matrix(&mut self, rows: usize, cols: usize) -> DMatrix<f64> {
         DMatrix::from_fn(rows, cols, |_, _| self.uniform(-2.0, 2.0))
@@ -115,7 +107,7 @@ fn rounding_floor(f: &DMatrix<f64>, x: &DMatrix<f64>, denom: f64, discrete: bool
 
 #[test]
 fn random_systems_riccati_residuals() {
-    let mut rng = Rng(0x5EED_0001);
+    let mut rng = Rng(fastrand::Rng::with_seed(0x5EED_0001));
     let mut worst = [0.0f64; 3];
     let mut at_floor = 0;
     for _ in 0..50 {
@@ -174,7 +166,7 @@ fn random_systems_riccati_residuals() {
 
 #[test]
 fn random_multi_input_riccati() {
-    let mut rng = Rng(0x5EED_0002);
+    let mut rng = Rng(fastrand::Rng::with_seed(0x5EED_0002));
     for _ in 0..20 {
         let a = rng.matrix(4, 4);
         let b = rng.matrix(4, 2);
@@ -192,7 +184,7 @@ fn random_multi_input_riccati() {
 
 #[test]
 fn random_pole_placement() {
-    let mut rng = Rng(0x5EED_0003);
+    let mut rng = Rng(fastrand::Rng::with_seed(0x5EED_0003));
     let mut worst: f64 = 0.0;
     let mut max_cond: f64 = 0.0;
     for case in 0..50 {
@@ -318,7 +310,7 @@ fn scalar_zoh_closed_form() {
 #[test]
 fn zoh_matches_the_integral_formula() {
     // For invertible A, Bd = A^-1 (Ad - I) B.
-    let mut rng = Rng(0x5EED_0004);
+    let mut rng = Rng(fastrand::Rng::with_seed(0x5EED_0004));
     for _ in 0..10 {
         let a = rng.matrix(3, 3);
         let b = rng.matrix(3, 2);
