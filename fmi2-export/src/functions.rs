@@ -18,7 +18,7 @@
 use std::ffi::c_char;
 use std::panic::catch_unwind;
 
-use fmu_core::{Experiment, Interface, MachineState, Status, Value};
+use fmu_core::{Experiment, Interface, MachineState, Product, Status, Value};
 use model_description::ValueType;
 
 use crate::allowed;
@@ -231,7 +231,7 @@ fn fmi2GetDirectionalDerivative(
         let knowns = need(inst, F, "vKnown_ref", knowns)?;
         let seed = need(inst, F, "dvKnown", seed)?;
         let out = need(inst, F, "dvUnknown", out)?;
-        Ok(inst.directional_derivative(F, unknowns, knowns, seed, out))
+        Ok(inst.derivative(F, Product::Directional, unknowns, knowns, seed, out))
     })
 }
 

@@ -121,9 +121,31 @@ pub struct HostLogger {
     pub logging_on: bool,
 }
 
-/// An fmi3Instantiate* function, with its arguments converted. `refusal` is
-/// why the interface cannot be instantiated with the arguments given, if so.
-pub fn instantiate<M: Model>(
+/// The body of an fmi3Instantiate* function: the new instance, or NULL with the
+/// reason logged. `refusal` is why the interface cannot be instantiated with the
+/// arguments given, if so.
+///
+/// # Safety
+/// The strings are NULL or NUL-terminated.
+pub unsafe fn instantiate<M: Model>(
+    function: &str,
+    interface: Interface,
+    instance_name: fmi3String,
+    token: fmi3String,
+    host: HostLogger,
+    refusal: Option<String>,
+) -> fmi3Instance {
+    std::panic::catch_unwind(|| {
+        // SAFETY: per the contract.
+        let (name, token) = unsafe { (c_str(instance_name), c_str(token)) };
+        checked_instance::<M>(function, interface, name, token, host, refusal)
+            .map_or(std::ptr::null_mut(), |inst| Box::into_raw(inst).cast())
+    })
+    .unwrap_or(std::ptr::null_mut())
+}
+
+/// The instance the arguments of an fmi3Instantiate* function ask for, if they are right.
+fn checked_instance<M: Model>(
     function: &str,
     interface: Interface,
     instance_name: Text,

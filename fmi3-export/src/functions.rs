@@ -16,9 +16,8 @@
 //! the call sequence, so no panic ever unwinds into the host.
 
 use std::ffi::c_char;
-use std::panic::catch_unwind;
 
-use fmu_core::{Experiment, Interface, MachineState, Model, Status, Value};
+use fmu_core::{Experiment, Interface, MachineState, Model, Product, Status, Value};
 use model_description::ValueType;
 
 use crate::allowed;
@@ -29,12 +28,14 @@ use crate::ffi::*;
 /// the tables use (name, value type, [allowed states,] what reads or writes the
 /// checked slices; Enumerations are accessed as Int64), and of the types no
 /// variable has (an empty call succeeds, any value reference is an error: name,
-/// values pointer, allowed states, type).
+/// values pointer, allowed states, type); and the two derivative products
+/// (name, which product).
 macro_rules! fmi3_list {
     ($d:tt
         getters { $( $get:ident($get_ty:ty) $read:expr; )* }
         setters { $( $set:ident($set_ty:ty) $set_mask:ident $write:expr; )* }
         absent { $( $absent:ident($values:ty) $mask:ident $type_name:literal; )* }
+        derivatives { $( $derivative:ident $product:ident; )* }
         types $types:tt
         $($list:tt)*
     ) => {
@@ -97,6 +98,25 @@ macro_rules! fmi3_list {
                     unsafe { absent::<M>(c, F, allowed::$mask, $type_name, vr, n_vr) }
                 }
             )*
+            $(
+                fn $derivative(
+                    c: fmi3Instance,
+                    unknowns: *const fmi3ValueReference,
+                    n_unknowns: usize,
+                    knowns: *const fmi3ValueReference,
+                    n_knowns: usize,
+                    seed: *const fmi3Float64,
+                    n_seed: usize,
+                    sensitivity: *mut fmi3Float64,
+                    n_sensitivity: usize,
+                ) -> fmi3Status {
+                    let arrays = Derivative {
+                        unknowns, n_unknowns, knowns, n_knowns, seed, n_seed, sensitivity, n_sensitivity,
+                    };
+                    // SAFETY: the arguments are the host's, passed on unchanged.
+                    unsafe { derivative::<M>(c, F, Product::$product, arrays) }
+                }
+            )*
         }
     };
 }
@@ -135,6 +155,11 @@ absent {
     fmi3SetString(*const fmi3String) SET_DISCRETE "String";
 }
 
+derivatives {
+    fmi3GetDirectionalDerivative Directional;
+    fmi3GetAdjointDerivative Adjoint;
+}
+
 types {
     instance fmi3Instance, status fmi3Status, boolean fmi3Boolean,
     string fmi3String, fmu_state fmi3FMUState, byte fmi3Byte, real fmi3Float64
@@ -157,20 +182,11 @@ fn fmi3InstantiateModelExchange(
     environment: fmi3InstanceEnvironment,
     log_message: Option<fmi3LogMessageCallback>,
 ) -> fmi3Instance {
-    catch_unwind(|| {
-        // SAFETY: the strings are NULL or NUL-terminated.
-        let (name, token) = unsafe { (c_str(instance_name), c_str(instantiation_token)) };
-        instantiate::<M>(
-            "fmi3InstantiateModelExchange",
-            Interface::ModelExchange,
-            name,
-            token,
-            HostLogger { environment, log_message, logging_on },
-            None,
-        )
-        .map_or(std::ptr::null_mut(), |inst| Box::into_raw(inst).cast())
-    })
-    .unwrap_or(std::ptr::null_mut())
+    let host = HostLogger { environment, log_message, logging_on };
+    // SAFETY: the strings are NULL or NUL-terminated.
+    unsafe {
+        instantiate::<M>(F, Interface::ModelExchange, instance_name, instantiation_token, host, None)
+    }
 }
 
 fn fmi3InstantiateCoSimulation(
@@ -187,28 +203,19 @@ fn fmi3InstantiateCoSimulation(
     log_message: Option<fmi3LogMessageCallback>,
     _intermediate_update: Option<fmi3IntermediateUpdateCallback>,
 ) -> fmi3Instance {
-    catch_unwind(|| {
-        // SAFETY: the strings are NULL or NUL-terminated.
-        let (name, token) = unsafe { (c_str(instance_name), c_str(instantiation_token)) };
-        let refusal = if event_mode_used {
-            Some("eventModeUsed = true, but the FMU has no event mode (hasEventMode = false)".into())
-        } else if n_required_intermediate_variables > 0 {
-            Some("intermediate variables requested, but the FMU provides no intermediate \
-                  updates (providesIntermediateUpdate = false)".into())
-        } else {
-            None
-        };
-        instantiate::<M>(
-            "fmi3InstantiateCoSimulation",
-            Interface::CoSimulation,
-            name,
-            token,
-            HostLogger { environment, log_message, logging_on },
-            refusal,
-        )
-        .map_or(std::ptr::null_mut(), |inst| Box::into_raw(inst).cast())
-    })
-    .unwrap_or(std::ptr::null_mut())
+    let refusal = if event_mode_used {
+        Some("eventModeUsed = true, but the FMU has no event mode (hasEventMode = false)".into())
+    } else if n_required_intermediate_variables > 0 {
+        Some("intermediate variables requested, but the FMU provides no intermediate \
+              updates (providesIntermediateUpdate = false)".into())
+    } else {
+        None
+    };
+    let host = HostLogger { environment, log_message, logging_on };
+    // SAFETY: the strings are NULL or NUL-terminated.
+    unsafe {
+        instantiate::<M>(F, Interface::CoSimulation, instance_name, instantiation_token, host, refusal)
+    }
 }
 
 fn fmi3InstantiateScheduledExecution(
@@ -223,20 +230,12 @@ fn fmi3InstantiateScheduledExecution(
     _lock_preemption: Option<fmi3LockPreemptionCallback>,
     _unlock_preemption: Option<fmi3UnlockPreemptionCallback>,
 ) -> fmi3Instance {
-    catch_unwind(|| {
-        // SAFETY: the strings are NULL or NUL-terminated.
-        let (name, token) = unsafe { (c_str(instance_name), c_str(instantiation_token)) };
-        let _refused: Option<Box<fmu_core::Instance<M>>> = instantiate::<M>(
-            "fmi3InstantiateScheduledExecution",
-            Interface::CoSimulation,
-            name,
-            token,
-            HostLogger { environment, log_message, logging_on },
-            Some("the FMU does not implement Scheduled Execution".into()),
-        );
-        std::ptr::null_mut()
-    })
-    .unwrap_or(std::ptr::null_mut())
+    let host = HostLogger { environment, log_message, logging_on };
+    let refusal = Some("the FMU does not implement Scheduled Execution".into());
+    // SAFETY: the strings are NULL or NUL-terminated. The refusal makes it NULL.
+    unsafe {
+        instantiate::<M>(F, Interface::CoSimulation, instance_name, instantiation_token, host, refusal)
+    }
 }
 
 // Enter and exit initialization mode, enter event mode, terminate and reset.
@@ -369,42 +368,6 @@ fn fmi3GetVariableDependencies(
     guarded(inst, F, allowed::VARIABLE_DEPENDENCIES, |inst| {
         unsupported(inst, F, 1, "providesPerElementDependencies = false; see ModelStructure")
     })
-}
-
-// Getting and setting the internal FMU state.
-
-// Getting partial derivatives.
-
-fn fmi3GetDirectionalDerivative(
-    c: fmi3Instance,
-    unknowns: *const fmi3ValueReference,
-    n_unknowns: usize,
-    knowns: *const fmi3ValueReference,
-    n_knowns: usize,
-    seed: *const fmi3Float64,
-    n_seed: usize,
-    sensitivity: *mut fmi3Float64,
-    n_sensitivity: usize,
-) -> fmi3Status {
-    let arrays = Derivative { unknowns, n_unknowns, knowns, n_knowns, seed, n_seed, sensitivity, n_sensitivity };
-    // SAFETY: the arguments are the host's, passed on unchanged.
-    unsafe { derivative::<M>(c, F, false, arrays) }
-}
-
-fn fmi3GetAdjointDerivative(
-    c: fmi3Instance,
-    unknowns: *const fmi3ValueReference,
-    n_unknowns: usize,
-    knowns: *const fmi3ValueReference,
-    n_knowns: usize,
-    seed: *const fmi3Float64,
-    n_seed: usize,
-    sensitivity: *mut fmi3Float64,
-    n_sensitivity: usize,
-) -> fmi3Status {
-    let arrays = Derivative { unknowns, n_unknowns, knowns, n_knowns, seed, n_seed, sensitivity, n_sensitivity };
-    // SAFETY: the arguments are the host's, passed on unchanged.
-    unsafe { derivative::<M>(c, F, true, arrays) }
 }
 
 // Entering and exiting the Configuration or Reconfiguration Mode.
@@ -702,7 +665,7 @@ struct Derivative {
 unsafe fn derivative<M: Model>(
     c: fmi3Instance,
     function: &'static str,
-    adjoint: bool,
+    product: Product,
     a: Derivative,
 ) -> fmi3Status {
     // SAFETY: per the contract.
@@ -715,10 +678,9 @@ unsafe fn derivative<M: Model>(
             slice_mut(a.sensitivity, a.n_sensitivity),
         )
     };
-    let (seed_length, sensitivity_length) = if adjoint {
-        (a.n_unknowns, a.n_knowns)
-    } else {
-        (a.n_knowns, a.n_unknowns)
+    let (seed_length, sensitivity_length) = match product {
+        Product::Directional => (a.n_knowns, a.n_unknowns),
+        Product::Adjoint => (a.n_unknowns, a.n_knowns),
     };
     guarded(inst, function, allowed::DERIVATIVES, |inst| {
         let unknowns = need(inst, function, "unknowns", unknowns)?;
@@ -733,10 +695,6 @@ unsafe fn derivative<M: Model>(
             a.n_sensitivity,
             sensitivity_length,
         )?;
-        Ok(if adjoint {
-            inst.adjoint_derivative(function, unknowns, knowns, seed, out)
-        } else {
-            inst.directional_derivative(function, unknowns, knowns, seed, out)
-        })
+        Ok(inst.derivative(function, product, unknowns, knowns, seed, out))
     })
 }

@@ -36,6 +36,15 @@ pub enum MachineState {
 /// A set of machine states (bits of [`MachineState`]) in which a function may be called.
 pub type Mask = u8;
 
+/// Which product of the partial derivatives a derivative call asks for.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Product {
+    /// `J seed`.
+    Directional,
+    /// `J^T seed`.
+    Adjoint,
+}
+
 /// The interface an instance was created for.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
 pub enum Interface {
@@ -633,55 +642,39 @@ impl<M: Model> Instance<M> {
         }
     }
 
-    /// The directional derivative `out = J seed`, J = d(unknowns)/d(knowns) from
-    /// [`Model::partials`]; the product is done here, once for every model and front end.
-    pub fn directional_derivative(
+    /// A product of J = d(unknowns)/d(knowns), from [`Model::partials`], with the
+    /// seed: `out = J seed` (directional; the seed is sized by the knowns) or
+    /// `out = J^T seed` (adjoint, FMI 3.0; sized by the unknowns). The product is
+    /// done here, once for every model and front end.
+    pub fn derivative(
         &mut self,
         function: &str,
+        product: Product,
         unknowns: &[u32],
         knowns: &[u32],
         seed: &[f64],
         out: &mut [f64],
     ) -> Status {
-        if let Err(status) = self.check_seed(function, unknowns, knowns, knowns, seed) {
+        let adjoint = product == Product::Adjoint;
+        let seeded = if adjoint { unknowns } else { knowns };
+        if let Err(status) = self.check_seed(function, unknowns, knowns, seeded, seed) {
             return status;
         }
         let jacobian = match self.jacobian(function, unknowns, knowns) {
             Ok(jacobian) => jacobian,
             Err(status) => return status,
         };
-        for (i, slot) in out.iter_mut().enumerate() {
-            let row = &jacobian[i * knowns.len()..(i + 1) * knowns.len()];
+        let n = knowns.len();
+        for (k, slot) in out.iter_mut().enumerate() {
             let mut sum = 0.0;
-            for (d, s) in row.iter().zip(seed) {
-                sum += d * s;
-            }
-            *slot = sum;
-        }
-        Status::Ok
-    }
-
-    /// The adjoint derivative `out = J^T seed` (FMI 3.0): the same partial
-    /// derivatives as [`Instance::directional_derivative`], the transposed product.
-    pub fn adjoint_derivative(
-        &mut self,
-        function: &str,
-        unknowns: &[u32],
-        knowns: &[u32],
-        seed: &[f64],
-        out: &mut [f64],
-    ) -> Status {
-        if let Err(status) = self.check_seed(function, unknowns, knowns, unknowns, seed) {
-            return status;
-        }
-        let jacobian = match self.jacobian(function, unknowns, knowns) {
-            Ok(jacobian) => jacobian,
-            Err(status) => return status,
-        };
-        for (j, slot) in out.iter_mut().enumerate() {
-            let mut sum = 0.0;
-            for (i, s) in seed.iter().enumerate() {
-                sum += jacobian[i * knowns.len() + j] * s;
+            for (l, s) in seed.iter().enumerate() {
+                // J[i][j] at i * n + j: row k of J, or column k.
+                let entry = if adjoint {
+                    jacobian[l * n + k]
+                } else {
+                    jacobian[k * n + l]
+                };
+                sum += entry * s;
             }
             *slot = sum;
         }
