@@ -189,12 +189,7 @@ fn eight_threads_reproduce_one_thread_bit_for_bit() {
 fn a_sample_counter_beyond_exact_integers_is_refused() {
     let api = Api::of::<Controller>();
     let guid = INFO.guid();
-    let mut controller = Slave::instantiate(&api, "controller", &guid).expect("fmi2Instantiate");
-    controller.setup_and_enter_initialization(0.0);
-    ok(
-        controller.exit_initialization(),
-        "fmi2ExitInitializationMode",
-    );
+    let mut controller = Slave::initialized(&api, "controller", &guid);
     steps(&mut controller, 0, 10);
 
     // Craft: next_sample = u64::MAX, at the time since the start that is its

@@ -40,9 +40,7 @@ fn bench_rhs() {
 /// returns the wall time per fmi2DoStep (with one fmi2GetReal, as a master's).
 fn time_do_step(h: f64, stop: f64) -> f64 {
     let api = Api::of::<Plant>();
-    let mut plant = Slave::instantiate(&api, "bench", &INFO.guid()).expect("fmi2Instantiate");
-    plant.setup_and_enter_initialization(0.0);
-    ok(plant.exit_initialization(), "fmi2ExitInitializationMode");
+    let mut plant = Slave::initialized(&api, "bench", &INFO.guid());
     let steps = (stop / h).round() as usize;
     let vr = [Var::theta2 as u32];
     let mut theta2 = [0.0];

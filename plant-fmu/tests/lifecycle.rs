@@ -52,9 +52,7 @@ fn steps(plant: &mut Slave, from: usize, to: usize) -> [f64; 4] {
 /// One full lifecycle; returns the final state, reached once directly and once
 /// again from a deserialized copy of the snapshot taken at step SNAPSHOT.
 fn cycle(api: &Api, guid: &str, buffer: &mut Vec<u8>) -> [[f64; 4]; 2] {
-    let mut plant = Slave::instantiate(api, "plant", guid).expect("fmi2Instantiate");
-    plant.setup_and_enter_initialization(0.0);
-    ok(plant.exit_initialization(), "fmi2ExitInitializationMode");
+    let mut plant = Slave::initialized(api, "plant", guid);
     steps(&mut plant, 0, SNAPSHOT);
     let runs = plant.run_twice_from_here(buffer, |s| steps(s, SNAPSHOT, STEPS));
     ok(plant.terminate(), "fmi2Terminate");
@@ -154,9 +152,7 @@ fn do_step_does_not_allocate() {
     let api = Api::of::<Plant>();
     let guid = INFO.guid();
     for h in [1e-3, 1e-2] {
-        let mut plant = Slave::instantiate(&api, "plant", &guid).expect("fmi2Instantiate");
-        plant.setup_and_enter_initialization(0.0);
-        ok(plant.exit_initialization(), "fmi2ExitInitializationMode");
+        let mut plant = Slave::initialized(&api, "plant", &guid);
         let mut x = [0.0; 4];
         let before = counts();
         for k in 0..200 {
@@ -182,9 +178,7 @@ fn fmu_states_left_unfreed_are_freed_with_the_instance() {
     let api = Api::of::<Plant>();
     let guid = INFO.guid();
     let run = |forget: usize| {
-        let mut plant = Slave::instantiate(&api, "plant", &guid).expect("fmi2Instantiate");
-        plant.setup_and_enter_initialization(0.0);
-        ok(plant.exit_initialization(), "fmi2ExitInitializationMode");
+        let mut plant = Slave::initialized(&api, "plant", &guid);
         let mut buffer = Vec::new();
         for _ in 0..forget {
             let state = plant.get_state();

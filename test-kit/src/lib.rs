@@ -85,6 +85,16 @@ impl<'a> Slave<'a> {
         (!c.is_null()).then_some(Slave { api, c })
     }
 
+    /// Instantiated, set up at t = 0 and initialized, every parameter at its start
+    /// value: ready to step.
+    #[track_caller]
+    pub fn initialized(api: &'a Api, name: &str, guid: &str) -> Self {
+        let mut slave = Slave::instantiate(api, name, guid).expect("fmi2Instantiate");
+        slave.setup_and_enter_initialization(0.0);
+        ok(slave.exit_initialization(), "fmi2ExitInitializationMode");
+        slave
+    }
+
     /// fmi2SetupExperiment(start), then fmi2EnterInitializationMode.
     pub fn setup_and_enter_initialization(&mut self, start: f64) {
         // SAFETY: `self.c` is a live instance of this Api (for all the methods below).
