@@ -129,19 +129,21 @@ struct System {
     inner: cosim::System,
 }
 
-struct Settings {
+/// A run's settings from Python's arguments, before its parameters.
+fn run_settings(
     stop_time: f64,
     step: f64,
-    ordering: Ordering,
+    ordering: &str,
     start_time: f64,
     record: Option<Vec<String>>,
     after_init: Option<Vec<String>>,
-    step_inputs: Vec<StepInput>,
-}
-
-/// [(component.variable, before, after, at)] from Python.
-fn step_inputs_of(steps: Option<Vec<(String, f64, f64, f64)>>) -> Vec<StepInput> {
-    steps
+    step_inputs: Option<Vec<(String, f64, f64, f64)>>,
+) -> PyResult<RunSettings> {
+    let ordering = ordering.parse().map_err(to_py_err)?;
+    let mut settings = RunSettings::new(start_time, stop_time, step, ordering);
+    settings.record = record;
+    settings.after_init = after_init;
+    settings.step_inputs = step_inputs
         .unwrap_or_default()
         .into_iter()
         .map(|(variable, before, after, at)| StepInput {
@@ -150,18 +152,8 @@ fn step_inputs_of(steps: Option<Vec<(String, f64, f64, f64)>>) -> Vec<StepInput>
             after,
             at,
         })
-        .collect()
-}
-
-impl Settings {
-    fn with(&self, parameters: Vec<Parameter>) -> RunSettings {
-        let mut s = RunSettings::new(self.start_time, self.stop_time, self.step, self.ordering);
-        s.parameters = parameters;
-        s.record = self.record.clone();
-        s.after_init = self.after_init.clone();
-        s.step_inputs = self.step_inputs.clone();
-        s
-    }
+        .collect();
+    Ok(settings)
 }
 
 #[pymethods]
@@ -265,16 +257,16 @@ impl System {
         after_init: Option<Vec<String>>,
         step_inputs: Option<Vec<(String, f64, f64, f64)>>,
     ) -> PyResult<Bound<'py, PyDict>> {
-        let settings = Settings {
+        let mut settings = run_settings(
             stop_time,
             step,
-            ordering: ordering.parse().map_err(to_py_err)?,
+            ordering,
             start_time,
             record,
             after_init,
-            step_inputs: step_inputs_of(step_inputs),
-        }
-        .with(parameters_of(parameters)?);
+            step_inputs,
+        )?;
+        settings.parameters = parameters_of(parameters)?;
         match py.detach(|| self.inner.run(&settings)) {
             Ok(run) => run_to_py(py, &run, None),
             Err(failure) => {
@@ -324,16 +316,16 @@ impl System {
         record: Option<Vec<String>>,
         read: bool,
     ) -> PyResult<Vec<(String, f64)>> {
-        let settings = Settings {
+        let mut settings = run_settings(
             stop_time,
             step,
-            ordering: ordering.parse().map_err(to_py_err)?,
+            ordering,
             start_time,
             record,
-            after_init: Some(Vec::new()),
-            step_inputs: Vec::new(),
-        }
-        .with(parameters_of(parameters)?);
+            Some(Vec::new()),
+            None,
+        )?;
+        settings.parameters = parameters_of(parameters)?;
         let (_, alone) = py
             .detach(|| self.inner.fmus_alone(&settings, read))
             .map_err(|f| CosimError::new_err(f.error.to_string()))?;
@@ -372,18 +364,20 @@ impl System {
         if threads == 0 {
             return Err(CosimError::new_err("threads 0: at least one is needed"));
         }
-        let settings = Settings {
+        let settings = run_settings(
             stop_time,
             step,
-            ordering: ordering.parse().map_err(to_py_err)?,
+            ordering,
             start_time,
             record,
             after_init,
-            step_inputs: step_inputs_of(step_inputs),
-        };
+            step_inputs,
+        )?;
         let mut all = Vec::new();
         for set in parameter_sets.try_iter()? {
-            all.push(settings.with(parameters_of(Some(&set?))?));
+            let mut run = settings.clone();
+            run.parameters = parameters_of(Some(&set?))?;
+            all.push(run);
         }
         type Measured = (
             Result<cosim::Run, cosim::Failure>,
