@@ -30,17 +30,7 @@ import time
 import traceback
 import zipfile
 import zlib
-from ctypes import (
-    POINTER,
-    byref,
-    c_char,
-    c_char_p,
-    c_double,
-    c_int,
-    c_size_t,
-    c_uint,
-    c_void_p,
-)
+from ctypes import byref, c_double, c_int, c_size_t, c_uint, c_void_p
 from functools import cache
 from pathlib import Path
 
@@ -206,68 +196,8 @@ from fmpy.fmi2 import fmi2EventInfo as EventInfo  # noqa: E402
 from fmi_raw import LogRecorder  # noqa: E402  (the suite's one recorder of an FMU's log)
 
 
-_C = c_void_p
-_VR = POINTER(c_uint)
-_D = POINTER(c_double)
-_I = POINTER(c_int)
-_S = POINTER(c_char_p)
-PROTOTYPES = {
-    # common
-    "fmi2GetTypesPlatform": (c_char_p, []),
-    "fmi2GetVersion": (c_char_p, []),
-    "fmi2SetDebugLogging": (c_int, [_C, c_int, c_size_t, _S]),
-    "fmi2Instantiate": (
-        c_void_p,
-        [c_char_p, c_int, c_char_p, c_char_p, POINTER(CallbackFunctions), c_int, c_int],
-    ),
-    "fmi2FreeInstance": (None, [_C]),
-    "fmi2SetupExperiment": (c_int, [_C, c_int, c_double, c_double, c_int, c_double]),
-    "fmi2EnterInitializationMode": (c_int, [_C]),
-    "fmi2ExitInitializationMode": (c_int, [_C]),
-    "fmi2Terminate": (c_int, [_C]),
-    "fmi2Reset": (c_int, [_C]),
-    "fmi2GetReal": (c_int, [_C, _VR, c_size_t, _D]),
-    "fmi2GetInteger": (c_int, [_C, _VR, c_size_t, _I]),
-    "fmi2GetBoolean": (c_int, [_C, _VR, c_size_t, _I]),
-    "fmi2GetString": (c_int, [_C, _VR, c_size_t, _S]),
-    "fmi2SetReal": (c_int, [_C, _VR, c_size_t, _D]),
-    "fmi2SetInteger": (c_int, [_C, _VR, c_size_t, _I]),
-    "fmi2SetBoolean": (c_int, [_C, _VR, c_size_t, _I]),
-    "fmi2SetString": (c_int, [_C, _VR, c_size_t, _S]),
-    "fmi2GetFMUstate": (c_int, [_C, POINTER(c_void_p)]),
-    "fmi2SetFMUstate": (c_int, [_C, c_void_p]),
-    "fmi2FreeFMUstate": (c_int, [_C, POINTER(c_void_p)]),
-    "fmi2SerializedFMUstateSize": (c_int, [_C, c_void_p, POINTER(c_size_t)]),
-    "fmi2SerializeFMUstate": (c_int, [_C, c_void_p, POINTER(c_char), c_size_t]),
-    "fmi2DeSerializeFMUstate": (c_int, [_C, POINTER(c_char), c_size_t, POINTER(c_void_p)]),
-    "fmi2GetDirectionalDerivative": (c_int, [_C, _VR, c_size_t, _VR, c_size_t, _D, _D]),
-    # Model Exchange
-    "fmi2EnterEventMode": (c_int, [_C]),
-    "fmi2NewDiscreteStates": (c_int, [_C, POINTER(EventInfo)]),
-    "fmi2EnterContinuousTimeMode": (c_int, [_C]),
-    "fmi2CompletedIntegratorStep": (c_int, [_C, c_int, _I, _I]),
-    "fmi2SetTime": (c_int, [_C, c_double]),
-    "fmi2SetContinuousStates": (c_int, [_C, _D, c_size_t]),
-    "fmi2GetDerivatives": (c_int, [_C, _D, c_size_t]),
-    "fmi2GetEventIndicators": (c_int, [_C, _D, c_size_t]),
-    "fmi2GetContinuousStates": (c_int, [_C, _D, c_size_t]),
-    "fmi2GetNominalsOfContinuousStates": (c_int, [_C, _D, c_size_t]),
-    # Co-Simulation
-    "fmi2SetRealInputDerivatives": (c_int, [_C, _VR, c_size_t, _I, _D]),
-    "fmi2GetRealOutputDerivatives": (c_int, [_C, _VR, c_size_t, _I, _D]),
-    "fmi2DoStep": (c_int, [_C, c_double, c_double, c_int]),
-    "fmi2CancelStep": (c_int, [_C]),
-    "fmi2GetStatus": (c_int, [_C, c_int, _I]),
-    "fmi2GetRealStatus": (c_int, [_C, c_int, _D]),
-    "fmi2GetIntegerStatus": (c_int, [_C, c_int, _I]),
-    "fmi2GetBooleanStatus": (c_int, [_C, c_int, _I]),
-    "fmi2GetStringStatus": (c_int, [_C, c_int, _S]),
-}
-COMMON_FUNCTIONS = list(PROTOTYPES)[:25]
-ME_FUNCTIONS = list(PROTOTYPES)[25:35]
-CS_FUNCTIONS = list(PROTOTYPES)[35:]
-assert COMMON_FUNCTIONS[-1] == "fmi2GetDirectionalDerivative" and ME_FUNCTIONS[0] == "fmi2EnterEventMode"
-assert CS_FUNCTIONS[0] == "fmi2SetRealInputDerivatives"
+# The fmi2 prototypes, one table for the suite (tests/fmi_raw.py).
+from fmi_raw import CS_FUNCTIONS, COMMON_FUNCTIONS, ME_FUNCTIONS, PROTOTYPES  # noqa: E402,F401
 
 
 def vrs(*values):

@@ -22,6 +22,17 @@ def _steps(stop_time, step):
     return n
 
 
+def _ecos_rows(sim, stop_time, step):
+    """Steps an initialized Ecos simulation to `stop_time`; the time and SIGNALS after each step."""
+    names = [s.replace(".", "::") for s in SIGNALS]
+    rows = []
+    for _ in range(_steps(stop_time, step)):
+        sim.step()
+        rows.append([sim.get_time()] + [sim.get_real(n) for n in names])
+    sim.terminate()
+    return rows
+
+
 def run_ecos(ssp, stop_time, step, parameter_set):
     """Ecos: loads the SSP, applies the components' parameter sets named parameter_set."""
     from ecospy import EcosSimulation
@@ -30,12 +41,7 @@ def run_ecos(ssp, stop_time, step, parameter_set):
     try:
         if not sim.init(parameter_set=parameter_set):
             raise RuntimeError(f"Ecos could not initialize {ssp}")
-        names = [s.replace(".", "::") for s in SIGNALS]
-        rows = []
-        for _ in range(_steps(stop_time, step)):
-            sim.step()
-            rows.append([sim.get_time()] + [sim.get_real(n) for n in names])
-        sim.terminate()
+        rows = _ecos_rows(sim, stop_time, step)
     finally:
         sim.free()
     return _columns(rows)
@@ -57,12 +63,7 @@ def run_ecos_fmus(plant_fmu, controller_fmu, stop_time, step):
     try:
         if not sim.init():
             raise RuntimeError(f"Ecos could not initialize {plant_fmu} and {controller_fmu}")
-        names = [s.replace(".", "::") for s in SIGNALS]
-        rows = []
-        for _ in range(_steps(stop_time, step)):
-            sim.step()
-            rows.append([sim.get_time()] + [sim.get_real(n) for n in names])
-        sim.terminate()
+        rows = _ecos_rows(sim, stop_time, step)
     finally:
         sim.free()
         structure.free()

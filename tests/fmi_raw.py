@@ -19,7 +19,7 @@ from pathlib import Path
 import numpy as np
 from fmpy import read_model_description
 from fmpy.fmi1 import FMICallException
-from fmpy.fmi2 import FMU2Slave, fmi2CallbackFunctions, fmi2CallbackLoggerTYPE
+from fmpy.fmi2 import FMU2Slave, fmi2CallbackFunctions, fmi2CallbackLoggerTYPE, fmi2EventInfo
 
 import fmpy_logger_proxy
 import isolation
@@ -186,13 +186,19 @@ class Plant:
             self.fmu.component = None
 
 
-# fmi2 function prototypes (fmi2FunctionTypes.h) with every pointer as a ctypes pointer,
-# so None passes NULL.
+# The fmi2 function prototypes (fmi2FunctionTypes.h) in the standard's order, common, Model
+# Exchange, Co-Simulation, with every pointer a ctypes pointer, so None passes NULL: the one
+# table of the suite.
 _C = c_void_p
-_PROTOTYPES = {
+_VR = POINTER(c_uint)
+_D = POINTER(c_double)
+_I = POINTER(c_int)
+_S = POINTER(c_char_p)
+PROTOTYPES = {
+    # common
     "fmi2GetTypesPlatform": (c_char_p, []),
     "fmi2GetVersion": (c_char_p, []),
-    "fmi2SetDebugLogging": (c_int, [_C, c_int, c_size_t, POINTER(c_char_p)]),
+    "fmi2SetDebugLogging": (c_int, [_C, c_int, c_size_t, _S]),
     "fmi2Instantiate": (
         c_void_p,
         [c_char_p, c_int, c_char_p, c_char_p, POINTER(fmi2CallbackFunctions), c_int, c_int],
@@ -203,53 +209,48 @@ _PROTOTYPES = {
     "fmi2ExitInitializationMode": (c_int, [_C]),
     "fmi2Terminate": (c_int, [_C]),
     "fmi2Reset": (c_int, [_C]),
-    "fmi2GetReal": (c_int, [_C, POINTER(c_uint), c_size_t, POINTER(c_double)]),
-    "fmi2GetInteger": (c_int, [_C, POINTER(c_uint), c_size_t, POINTER(c_int)]),
-    "fmi2GetBoolean": (c_int, [_C, POINTER(c_uint), c_size_t, POINTER(c_int)]),
-    "fmi2GetString": (c_int, [_C, POINTER(c_uint), c_size_t, POINTER(c_char_p)]),
-    "fmi2SetReal": (c_int, [_C, POINTER(c_uint), c_size_t, POINTER(c_double)]),
-    "fmi2SetInteger": (c_int, [_C, POINTER(c_uint), c_size_t, POINTER(c_int)]),
-    "fmi2SetBoolean": (c_int, [_C, POINTER(c_uint), c_size_t, POINTER(c_int)]),
-    "fmi2SetString": (c_int, [_C, POINTER(c_uint), c_size_t, POINTER(c_char_p)]),
+    "fmi2GetReal": (c_int, [_C, _VR, c_size_t, _D]),
+    "fmi2GetInteger": (c_int, [_C, _VR, c_size_t, _I]),
+    "fmi2GetBoolean": (c_int, [_C, _VR, c_size_t, _I]),
+    "fmi2GetString": (c_int, [_C, _VR, c_size_t, _S]),
+    "fmi2SetReal": (c_int, [_C, _VR, c_size_t, _D]),
+    "fmi2SetInteger": (c_int, [_C, _VR, c_size_t, _I]),
+    "fmi2SetBoolean": (c_int, [_C, _VR, c_size_t, _I]),
+    "fmi2SetString": (c_int, [_C, _VR, c_size_t, _S]),
     "fmi2GetFMUstate": (c_int, [_C, POINTER(c_void_p)]),
     "fmi2SetFMUstate": (c_int, [_C, c_void_p]),
     "fmi2FreeFMUstate": (c_int, [_C, POINTER(c_void_p)]),
     "fmi2SerializedFMUstateSize": (c_int, [_C, c_void_p, POINTER(c_size_t)]),
     "fmi2SerializeFMUstate": (c_int, [_C, c_void_p, POINTER(ctypes.c_char), c_size_t]),
     "fmi2DeSerializeFMUstate": (c_int, [_C, POINTER(ctypes.c_char), c_size_t, POINTER(c_void_p)]),
-    "fmi2GetDirectionalDerivative": (
-        c_int,
-        [_C, POINTER(c_uint), c_size_t, POINTER(c_uint), c_size_t, POINTER(c_double), POINTER(c_double)],
-    ),
-    "fmi2SetRealInputDerivatives": (
-        c_int,
-        [_C, POINTER(c_uint), c_size_t, POINTER(c_int), POINTER(c_double)],
-    ),
-    "fmi2GetRealOutputDerivatives": (
-        c_int,
-        [_C, POINTER(c_uint), c_size_t, POINTER(c_int), POINTER(c_double)],
-    ),
+    "fmi2GetDirectionalDerivative": (c_int, [_C, _VR, c_size_t, _VR, c_size_t, _D, _D]),
+    # Model Exchange
+    "fmi2EnterEventMode": (c_int, [_C]),
+    "fmi2NewDiscreteStates": (c_int, [_C, POINTER(fmi2EventInfo)]),
+    "fmi2EnterContinuousTimeMode": (c_int, [_C]),
+    "fmi2CompletedIntegratorStep": (c_int, [_C, c_int, _I, _I]),
+    "fmi2SetTime": (c_int, [_C, c_double]),
+    "fmi2SetContinuousStates": (c_int, [_C, _D, c_size_t]),
+    "fmi2GetDerivatives": (c_int, [_C, _D, c_size_t]),
+    "fmi2GetEventIndicators": (c_int, [_C, _D, c_size_t]),
+    "fmi2GetContinuousStates": (c_int, [_C, _D, c_size_t]),
+    "fmi2GetNominalsOfContinuousStates": (c_int, [_C, _D, c_size_t]),
+    # Co-Simulation
+    "fmi2SetRealInputDerivatives": (c_int, [_C, _VR, c_size_t, _I, _D]),
+    "fmi2GetRealOutputDerivatives": (c_int, [_C, _VR, c_size_t, _I, _D]),
     "fmi2DoStep": (c_int, [_C, c_double, c_double, c_int]),
     "fmi2CancelStep": (c_int, [_C]),
-    "fmi2GetStatus": (c_int, [_C, c_int, POINTER(c_int)]),
-    "fmi2GetRealStatus": (c_int, [_C, c_int, POINTER(c_double)]),
-    "fmi2GetIntegerStatus": (c_int, [_C, c_int, POINTER(c_int)]),
-    "fmi2GetBooleanStatus": (c_int, [_C, c_int, POINTER(c_int)]),
-    "fmi2GetStringStatus": (c_int, [_C, c_int, POINTER(c_char_p)]),
+    "fmi2GetStatus": (c_int, [_C, c_int, _I]),
+    "fmi2GetRealStatus": (c_int, [_C, c_int, _D]),
+    "fmi2GetIntegerStatus": (c_int, [_C, c_int, _I]),
+    "fmi2GetBooleanStatus": (c_int, [_C, c_int, _I]),
+    "fmi2GetStringStatus": (c_int, [_C, c_int, _S]),
 }
-# Model Exchange functions: present when the FMU declares <ModelExchange>.
-_ME_PROTOTYPES = {
-    "fmi2EnterEventMode": (c_int, [_C]),
-    "fmi2NewDiscreteStates": (c_int, [_C, c_void_p]),
-    "fmi2EnterContinuousTimeMode": (c_int, [_C]),
-    "fmi2CompletedIntegratorStep": (c_int, [_C, c_int, POINTER(c_int), POINTER(c_int)]),
-    "fmi2SetTime": (c_int, [_C, c_double]),
-    "fmi2SetContinuousStates": (c_int, [_C, POINTER(c_double), c_size_t]),
-    "fmi2GetDerivatives": (c_int, [_C, POINTER(c_double), c_size_t]),
-    "fmi2GetEventIndicators": (c_int, [_C, POINTER(c_double), c_size_t]),
-    "fmi2GetContinuousStates": (c_int, [_C, POINTER(c_double), c_size_t]),
-    "fmi2GetNominalsOfContinuousStates": (c_int, [_C, POINTER(c_double), c_size_t]),
-}
+COMMON_FUNCTIONS = list(PROTOTYPES)[:25]
+ME_FUNCTIONS = list(PROTOTYPES)[25:35]
+CS_FUNCTIONS = list(PROTOTYPES)[35:]
+assert COMMON_FUNCTIONS[-1] == "fmi2GetDirectionalDerivative" and ME_FUNCTIONS[0] == "fmi2EnterEventMode"
+assert CS_FUNCTIONS[0] == "fmi2SetRealInputDerivatives"
 
 
 class RawApi:
@@ -258,9 +259,9 @@ class RawApi:
     def __init__(self, unzipdir=None):
         unzipdir = unzipdir or os.environ[DIR_ENV]
         self.dll = ctypes.CDLL(str(library_path(unzipdir)))
-        self.prototypes = dict(_PROTOTYPES)
-        if model_description(unzipdir).modelExchange is not None:
-            self.prototypes.update(_ME_PROTOTYPES)
+        # The Model Exchange functions are there when the FMU declares <ModelExchange>.
+        has_me = model_description(unzipdir).modelExchange is not None
+        self.prototypes = {n: p for n, p in PROTOTYPES.items() if has_me or n not in ME_FUNCTIONS}
         for name, (restype, argtypes) in self.prototypes.items():
             f = getattr(self.dll, name)
             f.restype, f.argtypes = restype, argtypes

@@ -12,23 +12,9 @@ import math
 import numpy as np
 from scipy.integrate import solve_ivp
 
-# Table 2 and the plant's extra parameters with their defaults (docs/model.md section 2).
-TABLE2 = {
-    "m1": 0.056,
-    "l1": 0.16,
-    "c1": 0.08,
-    "J1": 0.00215058,
-    "m2": 0.022,
-    "l2": 0.16,
-    "c2": 0.08,
-    "J2": 0.00018773,
-    "Rm": 2.5604,
-    "Kb": 0.01826,
-    "Kt": 0.01826,
-    "g": 9.8,
-    "b1": 0.0,
-    "b2": 0.0,
-}
+# Table 2 and the plant's extra parameters with their defaults (docs/model.md section 2): the
+# paper's numbers, stated once for every script and test.
+from rip.paper import TABLE2
 
 # The integrator settings the task prescribes for the oracle.
 RTOL = 1e-12
