@@ -20,21 +20,17 @@ pub fn design_input(v: &Values) -> Result<DesignInput, String> {
             pole(Var::p3_re, Var::p3_im),
             pole(Var::p4_re, Var::p4_im),
         ],
-        q: [
-            v.real(Var::q1),
-            v.real(Var::q2),
-            v.real(Var::q3),
-            v.real(Var::q4),
-        ],
+        q: [Var::q1, Var::q2, Var::q3, Var::q4].map(|q| v.real(q)),
         r: v.real(Var::r),
         sample_period: v.real(Var::sample_period),
         plant: PARAMS.params(v),
         manual_k: [
-            v.real(Var::manual_K1),
-            v.real(Var::manual_K2),
-            v.real(Var::manual_K3),
-            v.real(Var::manual_K4),
-        ],
+            Var::manual_K1,
+            Var::manual_K2,
+            Var::manual_K3,
+            Var::manual_K4,
+        ]
+        .map(|k| v.real(k)),
         mpc_block: v.integer(Var::mpc_block),
     })
 }

@@ -110,11 +110,32 @@ macro_rules! fmi3_list {
                     sensitivity: *mut fmi3Float64,
                     n_sensitivity: usize,
                 ) -> fmi3Status {
-                    let arrays = Derivative {
-                        unknowns, n_unknowns, knowns, n_knowns, seed, n_seed, sensitivity, n_sensitivity,
+                    // SAFETY: `c` is NULL or a live instance of M; each array holds the
+                    // number of elements given with it.
+                    let (inst, unknowns, knowns, seed, out) = unsafe {
+                        (
+                            instance::<M>(c),
+                            slice(unknowns, n_unknowns),
+                            slice(knowns, n_knowns),
+                            slice(seed, n_seed),
+                            slice_mut(sensitivity, n_sensitivity),
+                        )
                     };
-                    // SAFETY: the arguments are the host's, passed on unchanged.
-                    unsafe { derivative::<M>(c, F, Product::$product, arrays) }
+                    // The directional product J seed takes a seed sized by the knowns
+                    // and gives the unknowns; the adjoint seed J the other way round.
+                    let (seed_length, sensitivity_length) = match Product::$product {
+                        Product::Directional => (n_knowns, n_unknowns),
+                        Product::Adjoint => (n_unknowns, n_knowns),
+                    };
+                    guarded(inst, F, allowed::DERIVATIVES, |inst| {
+                        let unknowns = need(inst, F, "unknowns", unknowns)?;
+                        let knowns = need(inst, F, "knowns", knowns)?;
+                        let seed = need(inst, F, "seed", seed)?;
+                        let out = need(inst, F, "sensitivity", out)?;
+                        same_length(inst, F, "nSeed", n_seed, seed_length)?;
+                        same_length(inst, F, "nSensitivity", n_sensitivity, sensitivity_length)?;
+                        Ok(inst.derivative(F, Product::$product, unknowns, knowns, seed, out))
+                    })
                 }
             )*
         }
@@ -640,61 +661,5 @@ unsafe fn absent<M: Model>(
     let (inst, vrs) = unsafe { (instance::<M>(c), slice(vr, n_vr)) };
     guarded(inst, function, mask, |inst| {
         no_variables_of(inst, function, type_name, vrs)
-    })
-}
-
-/// The arrays of fmi3GetDirectionalDerivative and fmi3GetAdjointDerivative.
-struct Derivative {
-    unknowns: *const fmi3ValueReference,
-    n_unknowns: usize,
-    knowns: *const fmi3ValueReference,
-    n_knowns: usize,
-    seed: *const fmi3Float64,
-    n_seed: usize,
-    sensitivity: *mut fmi3Float64,
-    n_sensitivity: usize,
-}
-
-/// The body of both derivative products: the directional one (J times the
-/// seed: the seed is sized by the knowns, the sensitivity by the unknowns) or
-/// the adjoint one (the seed times J: the other way round).
-///
-/// # Safety
-/// `c` is NULL or a live instance of M; each array is NULL or holds the number
-/// of elements given with it.
-unsafe fn derivative<M: Model>(
-    c: fmi3Instance,
-    function: &'static str,
-    product: Product,
-    a: Derivative,
-) -> fmi3Status {
-    // SAFETY: per the contract.
-    let (inst, unknowns, knowns, seed, out) = unsafe {
-        (
-            instance::<M>(c),
-            slice(a.unknowns, a.n_unknowns),
-            slice(a.knowns, a.n_knowns),
-            slice(a.seed, a.n_seed),
-            slice_mut(a.sensitivity, a.n_sensitivity),
-        )
-    };
-    let (seed_length, sensitivity_length) = match product {
-        Product::Directional => (a.n_knowns, a.n_unknowns),
-        Product::Adjoint => (a.n_unknowns, a.n_knowns),
-    };
-    guarded(inst, function, allowed::DERIVATIVES, |inst| {
-        let unknowns = need(inst, function, "unknowns", unknowns)?;
-        let knowns = need(inst, function, "knowns", knowns)?;
-        let seed = need(inst, function, "seed", seed)?;
-        let out = need(inst, function, "sensitivity", out)?;
-        same_length(inst, function, "nSeed", a.n_seed, seed_length)?;
-        same_length(
-            inst,
-            function,
-            "nSensitivity",
-            a.n_sensitivity,
-            sensitivity_length,
-        )?;
-        Ok(inst.derivative(function, product, unknowns, knowns, seed, out))
     })
 }

@@ -248,24 +248,31 @@ fn initial_name(i: Initial) -> &'static str {
 
 /// The Real types used by the model's variables, in order of first use.
 pub fn real_types(info: &ModelInfo) -> Vec<&'static RealType> {
-    let mut types: Vec<&'static RealType> = Vec::new();
-    for v in info.variables {
-        if let Kind::Real { declared_type, .. } = v.kind
-            && !types.iter().any(|t| t.name == declared_type.name)
-        {
-            types.push(declared_type);
-        }
-    }
-    types
+    first_uses(info, |kind| match *kind {
+        Kind::Real { declared_type, .. } => Some((declared_type, declared_type.name)),
+        _ => None,
+    })
 }
 
 /// The enumeration types used by the model's variables, in order of first use.
 fn enumeration_types(info: &ModelInfo) -> Vec<&'static EnumType> {
-    let mut types: Vec<&'static EnumType> = Vec::new();
-    for v in info.variables {
-        if let Kind::Enumeration { declared_type, .. } = v.kind
-            && !types.iter().any(|t| t.name == declared_type.name)
-        {
+    first_uses(info, |kind| match *kind {
+        Kind::Enumeration { declared_type, .. } => Some((declared_type, declared_type.name)),
+        _ => None,
+    })
+}
+
+/// The types `declared` finds in the variables' kinds, with their names, each
+/// once, in order of first use.
+fn first_uses<T>(
+    info: &ModelInfo,
+    declared: impl Fn(&Kind) -> Option<(&'static T, &'static str)>,
+) -> Vec<&'static T> {
+    let mut names: Vec<&str> = Vec::new();
+    let mut types = Vec::new();
+    for (declared_type, name) in info.variables.iter().filter_map(|v| declared(&v.kind)) {
+        if !names.contains(&name) {
+            names.push(name);
             types.push(declared_type);
         }
     }
