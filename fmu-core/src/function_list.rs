@@ -21,9 +21,10 @@
 /// Generates a front end's `c_api`, `Functions` and export macro from its
 /// list of functions (see [`crate::function_list`]).
 ///
-/// The head is `$` (a token for the nested macro), the standard's version, the
+/// The head is `$` (a token for the nested macro), the standard's version
+/// (`"2.0"`), its column of the shared functions' table (`fmi2` or `fmi3`), the
 /// front end's crate name, its export macro's name and the name of the module
-/// the exports go in.
+/// the exports go in; then the front end's C types and its list.
 #[macro_export]
 macro_rules! function_list {
     ($d:tt $version:literal $standard:ident $front_end:ident $export:ident $exports:ident;
