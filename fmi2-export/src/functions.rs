@@ -25,7 +25,69 @@ use crate::allowed;
 use crate::boundary::*;
 use crate::ffi::*;
 
-fmu_core::function_list! { $ "2.0" fmi2 fmi2_export export_fmi2 fmi2_exports;
+/// The list with the getters and setters of the types the tables use written one
+/// line each: name, C type, [allowed states,] the table's value type, and the
+/// conversion from the core's value (getters) or to it (setters).
+macro_rules! fmi2_list {
+    ($d:tt
+        getters { $( $get:ident($get_ty:ty) $get_type:ident $read:expr; )* }
+        setters { $( $set:ident($set_ty:ty) $set_mask:ident $set_type:ident $write:expr; )* }
+        types $types:tt
+        $($list:tt)*
+    ) => {
+        fmu_core::function_list! { $d "2.0" fmi2 fmi2_export export_fmi2 fmi2_exports;
+            types $types
+            $($list)*
+            $(
+                fn $get(
+                    c: fmi2Component,
+                    vr: *const fmi2ValueReference,
+                    nvr: usize,
+                    value: *mut $get_ty,
+                ) -> fmi2Status {
+                    // SAFETY: `c` is NULL or a live instance of M; the arrays hold `nvr` elements.
+                    let (inst, vrs, out) =
+                        unsafe { (instance::<M>(c), slice(vr, nvr), slice_mut(value, nvr)) };
+                    guarded(inst, F, allowed::GET, |inst| {
+                        let (vrs, out) = (need(inst, F, "vr", vrs)?, need(inst, F, "value", out)?);
+                        Ok(inst.get(F, ValueType::$get_type, vrs, out, $read))
+                    })
+                }
+            )*
+            $(
+                fn $set(
+                    c: fmi2Component,
+                    vr: *const fmi2ValueReference,
+                    nvr: usize,
+                    value: *const $set_ty,
+                ) -> fmi2Status {
+                    // SAFETY: `c` is NULL or a live instance of M; the arrays hold `nvr` elements.
+                    let (inst, vrs, values) =
+                        unsafe { (instance::<M>(c), slice(vr, nvr), slice(value, nvr)) };
+                    guarded(inst, F, allowed::$set_mask, |inst| {
+                        let (vrs, values) =
+                            (need(inst, F, "vr", vrs)?, need(inst, F, "value", values)?);
+                        Ok(inst.set(F, ValueType::$set_type, vrs, |i| ($write)(values[i])))
+                    })
+                }
+            )*
+        }
+    };
+}
+
+fmi2_list! { $
+
+getters {
+    fmi2GetReal(fmi2Real) Real |v| match v { Value::Float64(x) => x, _ => f64::NAN };
+    fmi2GetInteger(fmi2Integer) Integer |v| match v { Value::Int32(x) => x, _ => 0 };
+    fmi2GetBoolean(fmi2Boolean) Boolean |v| c_boolean(v == Value::Boolean(true));
+}
+
+setters {
+    fmi2SetReal(fmi2Real) SET Real Value::Float64;
+    fmi2SetInteger(fmi2Integer) SET_DISCRETE Integer Value::Int32;
+    fmi2SetBoolean(fmi2Boolean) SET_DISCRETE Boolean |b| Value::Boolean(boolean(b));
+}
 
 types {
     instance fmi2Component, status fmi2Status, boolean fmi2Boolean,
@@ -94,54 +156,6 @@ fn fmi2EnterInitializationMode(c: fmi2Component) -> fmi2Status {
     })
 }
 
-fn fmi2GetReal(
-    c: fmi2Component,
-    vr: *const fmi2ValueReference,
-    nvr: usize,
-    value: *mut fmi2Real,
-) -> fmi2Status {
-    // SAFETY: `c` is NULL or a live instance of M; the arrays hold `nvr` elements.
-    let (inst, vrs, out) = unsafe { (instance::<M>(c), slice(vr, nvr), slice_mut(value, nvr)) };
-    guarded(inst, F, allowed::GET, |inst| {
-        let (vrs, out) = (need(inst, F, "vr", vrs)?, need(inst, F, "value", out)?);
-        Ok(inst.get(F, ValueType::Real, vrs, out, |v| match v {
-            Value::Float64(x) => x,
-            _ => f64::NAN,
-        }))
-    })
-}
-
-fn fmi2GetInteger(
-    c: fmi2Component,
-    vr: *const fmi2ValueReference,
-    nvr: usize,
-    value: *mut fmi2Integer,
-) -> fmi2Status {
-    // SAFETY: `c` is NULL or a live instance of M; the arrays hold `nvr` elements.
-    let (inst, vrs, out) = unsafe { (instance::<M>(c), slice(vr, nvr), slice_mut(value, nvr)) };
-    guarded(inst, F, allowed::GET, |inst| {
-        let (vrs, out) = (need(inst, F, "vr", vrs)?, need(inst, F, "value", out)?);
-        Ok(inst.get(F, ValueType::Integer, vrs, out, |v| match v {
-            Value::Int32(x) => x,
-            _ => 0,
-        }))
-    })
-}
-
-fn fmi2GetBoolean(
-    c: fmi2Component,
-    vr: *const fmi2ValueReference,
-    nvr: usize,
-    value: *mut fmi2Boolean,
-) -> fmi2Status {
-    // SAFETY: `c` is NULL or a live instance of M; the arrays hold `nvr` elements.
-    let (inst, vrs, out) = unsafe { (instance::<M>(c), slice(vr, nvr), slice_mut(value, nvr)) };
-    guarded(inst, F, allowed::GET, |inst| {
-        let (vrs, out) = (need(inst, F, "vr", vrs)?, need(inst, F, "value", out)?);
-        Ok(inst.get(F, ValueType::Boolean, vrs, out, |v| c_boolean(v == Value::Boolean(true))))
-    })
-}
-
 fn fmi2GetString(
     c: fmi2Component,
     vr: *const fmi2ValueReference,
@@ -151,48 +165,6 @@ fn fmi2GetString(
     // SAFETY: `c` is NULL or a live instance of M; `vr` holds `nvr` elements.
     let (inst, vrs) = unsafe { (instance::<M>(c), slice(vr, nvr)) };
     guarded(inst, F, allowed::GET, |inst| strings(inst, F, vrs, value.is_null()))
-}
-
-fn fmi2SetReal(
-    c: fmi2Component,
-    vr: *const fmi2ValueReference,
-    nvr: usize,
-    value: *const fmi2Real,
-) -> fmi2Status {
-    // SAFETY: `c` is NULL or a live instance of M; the arrays hold `nvr` elements.
-    let (inst, vrs, values) = unsafe { (instance::<M>(c), slice(vr, nvr), slice(value, nvr)) };
-    guarded(inst, F, allowed::SET, |inst| {
-        let (vrs, values) = (need(inst, F, "vr", vrs)?, need(inst, F, "value", values)?);
-        Ok(inst.set(F, ValueType::Real, vrs, |i| Value::Float64(values[i])))
-    })
-}
-
-fn fmi2SetInteger(
-    c: fmi2Component,
-    vr: *const fmi2ValueReference,
-    nvr: usize,
-    value: *const fmi2Integer,
-) -> fmi2Status {
-    // SAFETY: `c` is NULL or a live instance of M; the arrays hold `nvr` elements.
-    let (inst, vrs, values) = unsafe { (instance::<M>(c), slice(vr, nvr), slice(value, nvr)) };
-    guarded(inst, F, allowed::SET_DISCRETE, |inst| {
-        let (vrs, values) = (need(inst, F, "vr", vrs)?, need(inst, F, "value", values)?);
-        Ok(inst.set(F, ValueType::Integer, vrs, |i| Value::Int32(values[i])))
-    })
-}
-
-fn fmi2SetBoolean(
-    c: fmi2Component,
-    vr: *const fmi2ValueReference,
-    nvr: usize,
-    value: *const fmi2Boolean,
-) -> fmi2Status {
-    // SAFETY: `c` is NULL or a live instance of M; the arrays hold `nvr` elements.
-    let (inst, vrs, values) = unsafe { (instance::<M>(c), slice(vr, nvr), slice(value, nvr)) };
-    guarded(inst, F, allowed::SET_DISCRETE, |inst| {
-        let (vrs, values) = (need(inst, F, "vr", vrs)?, need(inst, F, "value", values)?);
-        Ok(inst.set(F, ValueType::Boolean, vrs, |i| Value::Boolean(boolean(values[i]))))
-    })
 }
 
 fn fmi2SetString(
