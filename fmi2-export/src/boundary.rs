@@ -29,7 +29,8 @@ pub fn c_boolean(b: bool) -> fmi2Boolean {
 }
 
 pub use fmu_core::boundary::{
-    Text, c_str, category_names, handle, need, null_argument, slice, slice_mut, state_pointer,
+    Text, c_str, category_names, derivative, derivative_arrays, handle, need, null_argument, slice,
+    slice_mut, state_pointer,
 };
 
 /// The instance behind `c`.

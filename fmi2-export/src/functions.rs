@@ -37,7 +37,6 @@ macro_rules! fmi2_list {
     ) => {
         fmu_core::function_list! { $d "2.0" fmi2 fmi2_export export_fmi2 fmi2_exports;
             types $types
-            $($list)*
             $(
                 fn $get(
                     c: fmi2Component,
@@ -71,6 +70,7 @@ macro_rules! fmi2_list {
                     })
                 }
             )*
+            $($list)*
         }
     };
 }
@@ -187,23 +187,15 @@ fn fmi2GetDirectionalDerivative(
     dv_known: *const fmi2Real,
     dv_unknown: *mut fmi2Real,
 ) -> fmi2Status {
-    // SAFETY: `c` is NULL or a live instance of M; the arrays hold `n_unknown`
-    // and `n_known` elements.
-    let (inst, unknowns, knowns, seed, out) = unsafe {
-        (
-            instance::<M>(c),
-            slice(unknown, n_unknown),
-            slice(known, n_known),
-            slice(dv_known, n_known),
-            slice_mut(dv_unknown, n_unknown),
-        )
-    };
+    // SAFETY: `c` is NULL or a live instance of M.
+    let inst = unsafe { instance::<M>(c) };
+    let (unknowns, knowns) = ((unknown, n_unknown), (known, n_known));
+    // SAFETY: the arrays hold `n_unknown` and `n_known` elements.
+    let arrays =
+        unsafe { derivative_arrays(unknowns, knowns, (dv_known, n_known), (dv_unknown, n_unknown)) };
+    let names = ["vUnknown_ref", "vKnown_ref", "dvKnown", "dvUnknown"];
     guarded(inst, F, allowed::DIRECTIONAL_DERIVATIVE, |inst| {
-        let unknowns = need(inst, F, "vUnknown_ref", unknowns)?;
-        let knowns = need(inst, F, "vKnown_ref", knowns)?;
-        let seed = need(inst, F, "dvKnown", seed)?;
-        let out = need(inst, F, "dvUnknown", out)?;
-        Ok(inst.derivative(F, Product::Directional, unknowns, knowns, seed, out))
+        derivative(inst, F, Product::Directional, names, arrays, |_| Ok(()))
     })
 }
 

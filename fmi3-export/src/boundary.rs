@@ -32,8 +32,8 @@ pub fn c_boolean(b: bool) -> fmi3Boolean {
 }
 
 pub use fmu_core::boundary::{
-    Text, c_str, category_names, handle, need, null_argument, slice, slice_mut, state_pointer,
-    unsupported,
+    Text, c_str, category_names, derivative, derivative_arrays, handle, need, null_argument, slice,
+    slice_mut, state_pointer, unsupported,
 };
 
 /// An array of `fmi3Boolean` from the host, read as bytes (non-zero = true).

@@ -110,16 +110,12 @@ macro_rules! fmi3_list {
                     sensitivity: *mut fmi3Float64,
                     n_sensitivity: usize,
                 ) -> fmi3Status {
-                    // SAFETY: `c` is NULL or a live instance of M; each array holds the
-                    // number of elements given with it.
-                    let (inst, unknowns, knowns, seed, out) = unsafe {
-                        (
-                            instance::<M>(c),
-                            slice(unknowns, n_unknowns),
-                            slice(knowns, n_knowns),
-                            slice(seed, n_seed),
-                            slice_mut(sensitivity, n_sensitivity),
-                        )
+                    // SAFETY: `c` is NULL or a live instance of M.
+                    let inst = unsafe { instance::<M>(c) };
+                    let (unknowns, knowns) = ((unknowns, n_unknowns), (knowns, n_knowns));
+                    // SAFETY: each array holds the number of elements given with it.
+                    let arrays = unsafe {
+                        derivative_arrays(unknowns, knowns, (seed, n_seed), (sensitivity, n_sensitivity))
                     };
                     // The directional product J seed takes a seed sized by the knowns
                     // and gives the unknowns; the adjoint seed J the other way round.
@@ -127,14 +123,12 @@ macro_rules! fmi3_list {
                         Product::Directional => (n_knowns, n_unknowns),
                         Product::Adjoint => (n_unknowns, n_knowns),
                     };
+                    let names = ["unknowns", "knowns", "seed", "sensitivity"];
                     guarded(inst, F, allowed::DERIVATIVES, |inst| {
-                        let unknowns = need(inst, F, "unknowns", unknowns)?;
-                        let knowns = need(inst, F, "knowns", knowns)?;
-                        let seed = need(inst, F, "seed", seed)?;
-                        let out = need(inst, F, "sensitivity", out)?;
-                        same_length(inst, F, "nSeed", n_seed, seed_length)?;
-                        same_length(inst, F, "nSensitivity", n_sensitivity, sensitivity_length)?;
-                        Ok(inst.derivative(F, Product::$product, unknowns, knowns, seed, out))
+                        derivative(inst, F, Product::$product, names, arrays, |inst| {
+                            same_length(inst, F, "nSeed", n_seed, seed_length)?;
+                            same_length(inst, F, "nSensitivity", n_sensitivity, sensitivity_length)
+                        })
                     })
                 }
             )*

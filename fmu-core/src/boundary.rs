@@ -101,6 +101,54 @@ pub fn need<M: Model, T>(
     value.ok_or_else(|| null_argument(inst, function, argument))
 }
 
+/// The arrays of a derivative call, as the host passed them (NULL is `None`).
+pub struct DerivativeArrays<'a> {
+    pub unknowns: Option<&'a [u32]>,
+    pub knowns: Option<&'a [u32]>,
+    pub seed: Option<&'a [f64]>,
+    pub out: Option<&'a mut [f64]>,
+}
+
+/// The arrays of a derivative call from the host's pointers and lengths.
+///
+/// # Safety
+/// Each pointer is NULL or holds the number of elements given with it.
+pub unsafe fn derivative_arrays<'a>(
+    (unknowns, n_unknowns): (*const u32, usize),
+    (knowns, n_knowns): (*const u32, usize),
+    (seed, n_seed): (*const f64, usize),
+    (out, n_out): (*mut f64, usize),
+) -> DerivativeArrays<'a> {
+    // SAFETY: per the contract.
+    unsafe {
+        DerivativeArrays {
+            unknowns: slice(unknowns, n_unknowns),
+            knowns: slice(knowns, n_knowns),
+            seed: slice(seed, n_seed),
+            out: slice_mut(out, n_out),
+        }
+    }
+}
+
+/// A derivative call of either standard: each array checked (`names` are the
+/// standard's names of the four, for the error of a NULL one), then `lengths`
+/// (the standard's checks of the array lengths), then the product.
+pub fn derivative<M: Model>(
+    inst: &mut Instance<M>,
+    function: &str,
+    product: crate::Product,
+    names: [&str; 4],
+    arrays: DerivativeArrays,
+    lengths: impl FnOnce(&Instance<M>) -> Result<(), Status>,
+) -> Result<Status, Status> {
+    let unknowns = need(inst, function, names[0], arrays.unknowns)?;
+    let knowns = need(inst, function, names[1], arrays.knowns)?;
+    let seed = need(inst, function, names[2], arrays.seed)?;
+    let out = need(inst, function, names[3], arrays.out)?;
+    lengths(inst)?;
+    Ok(inst.derivative(function, product, unknowns, knowns, seed, out))
+}
+
 /// The category names of a SetDebugLogging call (`pointers` is NULL when `n > 0`
 /// without an array); an error names the first one that is NULL or not UTF-8.
 ///
