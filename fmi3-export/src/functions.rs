@@ -27,14 +27,15 @@ use crate::ffi::*;
 /// The list with the getters and setters written one line each: of the types
 /// the tables use (name, value type, [allowed states,] what reads or writes the
 /// checked slices; Enumerations are accessed as Int64), and of the types no
-/// variable has (an empty call succeeds, any value reference is an error: name,
-/// values pointer, allowed states, type); and the two derivative products
-/// (name, which product).
+/// variable has, Binary and the clock functions included (the FMUs have no
+/// clocks: an empty call succeeds, any value reference is an error; name, the
+/// arguments after the value references, allowed states, type); and the two
+/// derivative products (name, which product).
 macro_rules! fmi3_list {
     ($d:tt
         getters { $( $get:ident($get_ty:ty) $read:expr; )* }
         setters { $( $set:ident($set_ty:ty) $set_mask:ident $write:expr; )* }
-        absent { $( $absent:ident($values:ty) $mask:ident $type_name:literal; )* }
+        absent { $( $absent:ident($($arg:ident: $arg_ty:ty),*) $mask:ident $type_name:literal; )* }
         derivatives { $( $derivative:ident $product:ident; )* }
         types $types:tt
         $($list:tt)*
@@ -91,8 +92,7 @@ macro_rules! fmi3_list {
                     c: fmi3Instance,
                     vr: *const fmi3ValueReference,
                     n_vr: usize,
-                    _values: $values,
-                    _n_values: usize,
+                    $($arg: $arg_ty,)*
                 ) -> fmi3Status {
                     // SAFETY: the arguments are the host's, passed on unchanged.
                     unsafe { absent::<M>(c, F, allowed::$mask, $type_name, vr, n_vr) }
@@ -152,22 +152,34 @@ setters {
 }
 
 absent {
-    fmi3GetFloat32(*mut fmi3Float32) GET "Float32";
-    fmi3SetFloat32(*const fmi3Float32) SET "Float32";
-    fmi3GetInt8(*mut fmi3Int8) GET "Int8";
-    fmi3SetInt8(*const fmi3Int8) SET_DISCRETE "Int8";
-    fmi3GetUInt8(*mut fmi3UInt8) GET "UInt8";
-    fmi3SetUInt8(*const fmi3UInt8) SET_DISCRETE "UInt8";
-    fmi3GetInt16(*mut fmi3Int16) GET "Int16";
-    fmi3SetInt16(*const fmi3Int16) SET_DISCRETE "Int16";
-    fmi3GetUInt16(*mut fmi3UInt16) GET "UInt16";
-    fmi3SetUInt16(*const fmi3UInt16) SET_DISCRETE "UInt16";
-    fmi3GetUInt32(*mut fmi3UInt32) GET "UInt32";
-    fmi3SetUInt32(*const fmi3UInt32) SET_DISCRETE "UInt32";
-    fmi3GetUInt64(*mut fmi3UInt64) GET "UInt64";
-    fmi3SetUInt64(*const fmi3UInt64) SET_DISCRETE "UInt64";
-    fmi3GetString(*mut fmi3String) GET "String";
-    fmi3SetString(*const fmi3String) SET_DISCRETE "String";
+    fmi3GetFloat32(_values: *mut fmi3Float32, _n_values: usize) GET "Float32";
+    fmi3SetFloat32(_values: *const fmi3Float32, _n_values: usize) SET "Float32";
+    fmi3GetInt8(_values: *mut fmi3Int8, _n_values: usize) GET "Int8";
+    fmi3SetInt8(_values: *const fmi3Int8, _n_values: usize) SET_DISCRETE "Int8";
+    fmi3GetUInt8(_values: *mut fmi3UInt8, _n_values: usize) GET "UInt8";
+    fmi3SetUInt8(_values: *const fmi3UInt8, _n_values: usize) SET_DISCRETE "UInt8";
+    fmi3GetInt16(_values: *mut fmi3Int16, _n_values: usize) GET "Int16";
+    fmi3SetInt16(_values: *const fmi3Int16, _n_values: usize) SET_DISCRETE "Int16";
+    fmi3GetUInt16(_values: *mut fmi3UInt16, _n_values: usize) GET "UInt16";
+    fmi3SetUInt16(_values: *const fmi3UInt16, _n_values: usize) SET_DISCRETE "UInt16";
+    fmi3GetUInt32(_values: *mut fmi3UInt32, _n_values: usize) GET "UInt32";
+    fmi3SetUInt32(_values: *const fmi3UInt32, _n_values: usize) SET_DISCRETE "UInt32";
+    fmi3GetUInt64(_values: *mut fmi3UInt64, _n_values: usize) GET "UInt64";
+    fmi3SetUInt64(_values: *const fmi3UInt64, _n_values: usize) SET_DISCRETE "UInt64";
+    fmi3GetString(_values: *mut fmi3String, _n_values: usize) GET "String";
+    fmi3SetString(_values: *const fmi3String, _n_values: usize) SET_DISCRETE "String";
+    fmi3GetBinary(_value_sizes: *mut usize, _values: *mut fmi3Binary, _n_values: usize) GET "Binary";
+    fmi3SetBinary(_value_sizes: *const usize, _values: *const fmi3Binary, _n_values: usize) SET_DISCRETE "Binary";
+    fmi3GetClock(_values: *mut fmi3Clock) CLOCKS "Clock";
+    fmi3SetClock(_values: *const fmi3Clock) CLOCKS "Clock";
+    fmi3GetIntervalDecimal(_intervals: *mut fmi3Float64, _qualifiers: *mut fmi3IntervalQualifier) CLOCKS "Clock";
+    fmi3GetIntervalFraction(_counters: *mut fmi3UInt64, _resolutions: *mut fmi3UInt64, _qualifiers: *mut fmi3IntervalQualifier) CLOCKS "Clock";
+    fmi3GetShiftDecimal(_shifts: *mut fmi3Float64) CLOCKS "Clock";
+    fmi3GetShiftFraction(_counters: *mut fmi3UInt64, _resolutions: *mut fmi3UInt64) CLOCKS "Clock";
+    fmi3SetIntervalDecimal(_intervals: *const fmi3Float64) CLOCKS "Clock";
+    fmi3SetIntervalFraction(_counters: *const fmi3UInt64, _resolutions: *const fmi3UInt64) CLOCKS "Clock";
+    fmi3SetShiftDecimal(_shifts: *const fmi3Float64) CLOCKS "Clock";
+    fmi3SetShiftFraction(_counters: *const fmi3UInt64, _resolutions: *const fmi3UInt64) CLOCKS "Clock";
 }
 
 derivatives {
@@ -308,53 +320,6 @@ fn fmi3SetBoolean(
     })
 }
 
-// The types no variable has (the others are in the `absent` list above): nvr = 0 is fine, any
-// value reference an error.
-
-fn fmi3GetBinary(
-    c: fmi3Instance,
-    vr: *const fmi3ValueReference,
-    n_vr: usize,
-    _value_sizes: *mut usize,
-    _values: *mut fmi3Binary,
-    _n_values: usize,
-) -> fmi3Status {
-    // SAFETY: the arguments are the host's, passed on unchanged.
-    unsafe { absent::<M>(c, F, allowed::GET, "Binary", vr, n_vr) }
-}
-
-fn fmi3SetBinary(
-    c: fmi3Instance,
-    vr: *const fmi3ValueReference,
-    n_vr: usize,
-    _value_sizes: *const usize,
-    _values: *const fmi3Binary,
-    _n_values: usize,
-) -> fmi3Status {
-    // SAFETY: the arguments are the host's, passed on unchanged.
-    unsafe { absent::<M>(c, F, allowed::SET_DISCRETE, "Binary", vr, n_vr) }
-}
-
-fn fmi3GetClock(
-    c: fmi3Instance,
-    vr: *const fmi3ValueReference,
-    n_vr: usize,
-    _values: *mut fmi3Clock,
-) -> fmi3Status {
-    // SAFETY: the arguments are the host's, passed on unchanged.
-    unsafe { absent::<M>(c, F, allowed::CLOCKS, "Clock", vr, n_vr) }
-}
-
-fn fmi3SetClock(
-    c: fmi3Instance,
-    vr: *const fmi3ValueReference,
-    n_vr: usize,
-    _values: *const fmi3Clock,
-) -> fmi3Status {
-    // SAFETY: the arguments are the host's, passed on unchanged.
-    unsafe { absent::<M>(c, F, allowed::CLOCKS, "Clock", vr, n_vr) }
-}
-
 // Getting variable dependency information.
 
 fn fmi3GetNumberOfVariableDependencies(
@@ -401,94 +366,6 @@ fn fmi3ExitConfigurationMode(c: fmi3Instance) -> fmi3Status {
     guarded(inst, "fmi3ExitConfigurationMode", allowed::EXIT_CONFIGURATION_MODE, |_| {
         Ok(Status::Ok)
     })
-}
-
-// Clock related functions: the FMUs have no clocks.
-
-fn fmi3GetIntervalDecimal(
-    c: fmi3Instance,
-    vr: *const fmi3ValueReference,
-    n_vr: usize,
-    _intervals: *mut fmi3Float64,
-    _qualifiers: *mut fmi3IntervalQualifier,
-) -> fmi3Status {
-    // SAFETY: the arguments are the host's, passed on unchanged.
-    unsafe { absent::<M>(c, F, allowed::CLOCKS, "Clock", vr, n_vr) }
-}
-
-fn fmi3GetIntervalFraction(
-    c: fmi3Instance,
-    vr: *const fmi3ValueReference,
-    n_vr: usize,
-    _counters: *mut fmi3UInt64,
-    _resolutions: *mut fmi3UInt64,
-    _qualifiers: *mut fmi3IntervalQualifier,
-) -> fmi3Status {
-    // SAFETY: the arguments are the host's, passed on unchanged.
-    unsafe { absent::<M>(c, F, allowed::CLOCKS, "Clock", vr, n_vr) }
-}
-
-fn fmi3GetShiftDecimal(
-    c: fmi3Instance,
-    vr: *const fmi3ValueReference,
-    n_vr: usize,
-    _shifts: *mut fmi3Float64,
-) -> fmi3Status {
-    // SAFETY: the arguments are the host's, passed on unchanged.
-    unsafe { absent::<M>(c, F, allowed::CLOCKS, "Clock", vr, n_vr) }
-}
-
-fn fmi3GetShiftFraction(
-    c: fmi3Instance,
-    vr: *const fmi3ValueReference,
-    n_vr: usize,
-    _counters: *mut fmi3UInt64,
-    _resolutions: *mut fmi3UInt64,
-) -> fmi3Status {
-    // SAFETY: the arguments are the host's, passed on unchanged.
-    unsafe { absent::<M>(c, F, allowed::CLOCKS, "Clock", vr, n_vr) }
-}
-
-fn fmi3SetIntervalDecimal(
-    c: fmi3Instance,
-    vr: *const fmi3ValueReference,
-    n_vr: usize,
-    _intervals: *const fmi3Float64,
-) -> fmi3Status {
-    // SAFETY: the arguments are the host's, passed on unchanged.
-    unsafe { absent::<M>(c, F, allowed::CLOCKS, "Clock", vr, n_vr) }
-}
-
-fn fmi3SetIntervalFraction(
-    c: fmi3Instance,
-    vr: *const fmi3ValueReference,
-    n_vr: usize,
-    _counters: *const fmi3UInt64,
-    _resolutions: *const fmi3UInt64,
-) -> fmi3Status {
-    // SAFETY: the arguments are the host's, passed on unchanged.
-    unsafe { absent::<M>(c, F, allowed::CLOCKS, "Clock", vr, n_vr) }
-}
-
-fn fmi3SetShiftDecimal(
-    c: fmi3Instance,
-    vr: *const fmi3ValueReference,
-    n_vr: usize,
-    _shifts: *const fmi3Float64,
-) -> fmi3Status {
-    // SAFETY: the arguments are the host's, passed on unchanged.
-    unsafe { absent::<M>(c, F, allowed::CLOCKS, "Clock", vr, n_vr) }
-}
-
-fn fmi3SetShiftFraction(
-    c: fmi3Instance,
-    vr: *const fmi3ValueReference,
-    n_vr: usize,
-    _counters: *const fmi3UInt64,
-    _resolutions: *const fmi3UInt64,
-) -> fmi3Status {
-    // SAFETY: the arguments are the host's, passed on unchanged.
-    unsafe { absent::<M>(c, F, allowed::CLOCKS, "Clock", vr, n_vr) }
 }
 
 fn fmi3EvaluateDiscreteStates(c: fmi3Instance) -> fmi3Status {
