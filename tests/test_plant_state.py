@@ -98,9 +98,10 @@ def test_fmu_state_rollback_reproduces_the_run_bit_for_bit(new_plant, config):
     plant.fmu.freeFMUstate(state)
 
 
-def serialized_run(new_plant, config):
-    """Runs `config`, serializes after CAPTURE steps; returns (bytes, the rest of the run)."""
-    plant = new_plant().initialize(**CONFIGS[config])
+def serialized_run(new_plant, config, plant=None):
+    """Runs `config` (on `plant` if given), serializes after CAPTURE steps; returns the bytes,
+    the time of the capture and the rest of the run."""
+    plant = plant or new_plant().initialize(**CONFIGS[config])
     plant.run(STEPS[:CAPTURE])
     t_capture = plant.time
     state = plant.fmu.getFMUstate()
@@ -138,12 +139,7 @@ def test_serialized_state_keeps_parameters_tolerance_and_model(new_plant, config
 
 def test_serialized_state_restores_into_the_same_instance(new_plant):
     plant = new_plant().initialize()
-    plant.run(STEPS[:CAPTURE])
-    t_capture = plant.time
-    state = plant.fmu.getFMUstate()
-    data = plant.fmu.serializeFMUstate(state)
-    plant.fmu.freeFMUstate(state)
-    _, rest = plant.run(STEPS[CAPTURE:])
+    data, t_capture, rest = serialized_run(new_plant, "default", plant)
     assert continue_from(plant, data, t_capture).tolist() == rest.tolist()
 
 
