@@ -151,6 +151,20 @@ pub struct Instance {
     inner: InstanceCS,
 }
 
+/// Methods that make the importer's call of the same name and turn its status into
+/// an [`Error`] naming the FMI function.
+macro_rules! checked_calls {
+    ($( $(#[$meta:meta])* $name:ident($($arg:ident: $ty:ty),*) = $call:literal; )*) => {
+        $(
+            $(#[$meta])*
+            pub fn $name(&mut self, $($arg: $ty),*) -> Result<(), Error> {
+                let r = Common::$name(&mut self.inner, $($arg),*);
+                self.check($call, r)
+            }
+        )*
+    };
+}
+
 impl Instance {
     fn check(&self, call: &str, result: Result<Fmi2Res, Fmi2Error>) -> Result<(), Error> {
         match result {
@@ -175,56 +189,19 @@ impl Instance {
         self.check("fmi2SetupExperiment", r)
     }
 
-    pub fn enter_initialization_mode(&mut self) -> Result<(), Error> {
-        let r = Common::enter_initialization_mode(&mut self.inner);
-        self.check("fmi2EnterInitializationMode", r)
-    }
-
-    pub fn exit_initialization_mode(&mut self) -> Result<(), Error> {
-        let r = Common::exit_initialization_mode(&mut self.inner);
-        self.check("fmi2ExitInitializationMode", r)
-    }
-
-    /// fmi2Reset: back to the Instantiated state, every variable at its start value.
-    pub fn reset(&mut self) -> Result<(), Error> {
-        let r = Common::reset(&mut self.inner);
-        self.check("fmi2Reset", r)
-    }
-
-    pub fn terminate(&mut self) -> Result<(), Error> {
-        let r = Common::terminate(&mut self.inner);
-        self.check("fmi2Terminate", r)
-    }
-
-    pub fn get_real(&mut self, vrs: &[u32], out: &mut [f64]) -> Result<(), Error> {
-        let r = Common::get_real(&mut self.inner, vrs, out);
-        self.check("fmi2GetReal", r)
-    }
-
-    pub fn set_real(&mut self, vrs: &[u32], values: &[f64]) -> Result<(), Error> {
-        let r = Common::set_real(&mut self.inner, vrs, values);
-        self.check("fmi2SetReal", r)
-    }
-
-    pub fn get_integer(&mut self, vrs: &[u32], out: &mut [i32]) -> Result<(), Error> {
-        let r = Common::get_integer(&mut self.inner, vrs, out);
-        self.check("fmi2GetInteger", r)
-    }
-
-    pub fn set_integer(&mut self, vrs: &[u32], values: &[i32]) -> Result<(), Error> {
-        let r = Common::set_integer(&mut self.inner, vrs, values);
-        self.check("fmi2SetInteger", r)
-    }
-
-    /// Booleans as fmi2Boolean (0 or 1).
-    pub fn get_boolean(&mut self, vrs: &[u32], out: &mut [i32]) -> Result<(), Error> {
-        let r = Common::get_boolean(&mut self.inner, vrs, out);
-        self.check("fmi2GetBoolean", r)
-    }
-
-    pub fn set_boolean(&mut self, vrs: &[u32], values: &[i32]) -> Result<(), Error> {
-        let r = Common::set_boolean(&mut self.inner, vrs, values);
-        self.check("fmi2SetBoolean", r)
+    checked_calls! {
+        enter_initialization_mode() = "fmi2EnterInitializationMode";
+        exit_initialization_mode() = "fmi2ExitInitializationMode";
+        /// fmi2Reset: back to the Instantiated state, every variable at its start value.
+        reset() = "fmi2Reset";
+        terminate() = "fmi2Terminate";
+        get_real(vrs: &[u32], out: &mut [f64]) = "fmi2GetReal";
+        set_real(vrs: &[u32], values: &[f64]) = "fmi2SetReal";
+        get_integer(vrs: &[u32], out: &mut [i32]) = "fmi2GetInteger";
+        set_integer(vrs: &[u32], values: &[i32]) = "fmi2SetInteger";
+        /// Booleans as fmi2Boolean (0 or 1).
+        get_boolean(vrs: &[u32], out: &mut [i32]) = "fmi2GetBoolean";
+        set_boolean(vrs: &[u32], values: &[i32]) = "fmi2SetBoolean";
     }
 
     /// fmi2DoStep with noSetFMUStatePriorToCurrentPoint = true, as fmpy calls it.

@@ -128,31 +128,19 @@ impl State {
 
     pub(super) fn push(&mut self, p: &Push, instance: &mut Instance) -> Result<(), Error> {
         let PerKind { real, int, bool } = &p.vrs;
-        if !real.is_empty() {
-            self.scratch_real.clear();
-            let values = p.connectors[Kind::Real]
-                .iter()
-                .map(|&s| self.connector_real[s]);
-            self.scratch_real.extend(values);
-            instance.set_real(real, &self.scratch_real)?;
-        }
-        if !int.is_empty() {
-            self.scratch_int.clear();
-            let values = p.connectors[Kind::Int]
-                .iter()
-                .map(|&s| self.connector_int[s]);
-            self.scratch_int.extend(values);
-            instance.set_integer(int, &self.scratch_int)?;
-        }
-        if !bool.is_empty() {
-            self.scratch_bool.clear();
-            let values = p.connectors[Kind::Bool]
-                .iter()
-                .map(|&s| self.connector_bool[s]);
-            self.scratch_bool.extend(values);
-            instance.set_boolean(bool, &self.scratch_bool)?;
-        }
-        Ok(())
+        let slots = &p.connectors;
+        let (s, c) = (&mut self.scratch_real, &self.connector_real);
+        push(s, c, &slots[Kind::Real], real, |v, x| {
+            instance.set_real(v, x)
+        })?;
+        let (s, c) = (&mut self.scratch_int, &self.connector_int);
+        push(s, c, &slots[Kind::Int], int, |v, x| {
+            instance.set_integer(v, x)
+        })?;
+        let (s, c) = (&mut self.scratch_bool, &self.connector_bool);
+        push(s, c, &slots[Kind::Bool], bool, |v, x| {
+            instance.set_boolean(v, x)
+        })
     }
 
     /// Keeps the connector values this step starts with, or the last point
@@ -202,4 +190,21 @@ impl State {
             self.recording.values.push(value);
         }
     }
+}
+
+/// Sets the variables `vrs` of one kind (none: no call) to the connector values of
+/// `slots`, gathered in `scratch`.
+fn push<T: Copy>(
+    scratch: &mut Vec<T>,
+    connectors: &[T],
+    slots: &[usize],
+    vrs: &[u32],
+    set: impl FnOnce(&[u32], &[T]) -> Result<(), Error>,
+) -> Result<(), Error> {
+    if vrs.is_empty() {
+        return Ok(());
+    }
+    scratch.clear();
+    scratch.extend(slots.iter().map(|&s| connectors[s]));
+    set(vrs, scratch)
 }
