@@ -285,7 +285,13 @@ impl<'a> Hermite<'a> {
                 (best, best_t) = self.argmax_in(k);
             }
         }
-        // the partial first interval [t_from, t_k0+1]
+        self.max_in_first(k0, t_from, (best, best_t))
+    }
+
+    /// `best` against the partial first interval [t_from, t_k0+1]: its piece at
+    /// the critical points after t_from, and at its end.
+    fn max_in_first(&self, k0: usize, t_from: f64, best: (f64, f64)) -> (f64, f64) {
+        let (mut best, mut best_t) = best;
         let first = self.piece(k0);
         let s_from = (t_from - self.t[k0]) / first.h;
         for s in [first.crit[0], first.crit[1], 1.0] {
@@ -515,15 +521,7 @@ mod tests {
                 (best, best_t) = h.argmax_in(k);
             }
         }
-        let first = h.piece(k0);
-        let s_from = (t_from - h.t[k0]) / first.h;
-        for s in [first.crit[0], first.crit[1], 1.0] {
-            let v = eval(&first.coef, s).abs();
-            if s.is_finite() && s >= s_from && v > best {
-                (best, best_t) = (v, h.t[k0] + s * first.h);
-            }
-        }
-        (best, best_t)
+        h.max_in_first(k0, t_from, (best, best_t))
     }
 
     fn exhaustive_first_crossing(h: &Hermite, levels: &[f64], after: f64) -> f64 {
