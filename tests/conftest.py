@@ -1,4 +1,7 @@
-"""Fixtures shared by the plant FMU tests (tests/test_plant_*.py)."""
+"""Fixtures shared by the tests: the plant FMU (tests/test_plant_*.py), the built packages, the
+references and the measured figures."""
+
+import zipfile
 
 import fmpy
 import pytest
@@ -14,6 +17,19 @@ def plant_fmu():
     if not fmi_raw.FMU_PATH.is_file():
         pytest.fail(f"{fmi_raw.FMU_PATH} is missing: run ./scripts/build first", pytrace=False)
     return fmi_raw.FMU_PATH
+
+
+@pytest.fixture(scope="session")
+def built_package():
+    """The members of a package ./scripts/build wrote (an SSP), {name: bytes}: `built_package(path)`."""
+
+    def members(path):
+        if not path.is_file():
+            pytest.fail(f"{path} is missing: run ./scripts/build first", pytrace=False)
+        with zipfile.ZipFile(path) as zf:
+            return {name: zf.read(name) for name in zf.namelist()}
+
+    return members
 
 
 @pytest.fixture(scope="session")

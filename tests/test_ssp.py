@@ -18,11 +18,8 @@ NS = ssp.NS
 
 
 @pytest.fixture(scope="module")
-def package():
-    if not ssp.SSP.is_file():
-        pytest.fail(f"{ssp.SSP} is missing: run ./scripts/build first", pytrace=False)
-    with zipfile.ZipFile(ssp.SSP) as zf:
-        return {name: zf.read(name) for name in zf.namelist()}
+def package(built_package):
+    return built_package(ssp.SSP)
 
 
 @pytest.fixture(scope="module")

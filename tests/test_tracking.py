@@ -3,7 +3,6 @@ three-FMU tracking SSP (schema-valid, runs in fmpy to the master's Jacobi run bi
 and tracking of a +-30 deg square wave with the pendulum balanced."""
 
 import os
-import zipfile
 
 import fmpy
 import numpy as np
@@ -83,11 +82,8 @@ def test_invalid_parameters_are_named(name, value):
 
 
 @pytest.fixture(scope="module")
-def package():
-    if not ssp.TRACKING_SSP.is_file():
-        pytest.fail(f"{ssp.TRACKING_SSP} is missing: run ./scripts/build first", pytrace=False)
-    with zipfile.ZipFile(ssp.TRACKING_SSP) as zf:
-        return {name: zf.read(name) for name in zf.namelist()}
+def package(built_package):
+    return built_package(ssp.TRACKING_SSP)
 
 
 def test_tracking_ssp_is_valid_against_the_ssp_1_0_schemas(package):

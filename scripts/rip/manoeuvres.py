@@ -75,6 +75,17 @@ def swing_up_metrics(run, band=metrics.BAND):
     return out
 
 
+def _save(fig, axes, title, path):
+    """Grids and legends on every axis, the title on the first, then the PNG at `path`."""
+    for ax in axes:
+        ax.grid(alpha=0.3)
+        ax.legend(loc="upper right", fontsize=8)
+    axes[0].set_title(title, fontsize=10)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    return path
+
+
 def swing_up_figure(run, path):
     c, p, t = run.controller, run.plant, run.time
     params = run.settings["controller_parameters"]
@@ -105,13 +116,8 @@ def swing_up_figure(run, path):
     for ax in axes:
         for k in switches:
             ax.axvline(t[k], color="C2", lw=0.8, alpha=0.7)
-        ax.grid(alpha=0.3)
-        ax.legend(loc="upper right", fontsize=8)
-    axes[0].set_title("Swing-up from hanging rest, catch and balance (green lines: mode switches)",
-                      fontsize=10)
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    return path
+    return _save(fig, axes, "Swing-up from hanging rest, catch and balance (green lines: mode switches)",
+                 path)
 
 
 def animation(run, path, until=None, fps=25):
@@ -221,14 +227,8 @@ def tracking_figure(runs, path):
     axes[2].set_ylabel("u (V)")
     axes[2].set_xlabel("time (s)")
     axes[2].set_xlim(ref_run.time[0], ref_run.time[-2])  # the last sample is the next edge of the square
-    for ax in axes:
-        ax.grid(alpha=0.3)
-        ax.legend(loc="upper right", fontsize=8)
-    axes[0].set_title("Square wave of +-30 deg on the arm with the pendulum balanced (u_max = 10 V)",
-                      fontsize=10)
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    return path
+    return _save(fig, axes, "Square wave of +-30 deg on the arm with the pendulum balanced (u_max = 10 V)",
+                 path)
 
 
 def tracking(args):
