@@ -54,12 +54,6 @@ declare_variables! {
         .describe("smooth: duration of each minimum-jerk transition (at most period / 2)");
 }
 
-impl From<Var> for usize {
-    fn from(v: Var) -> usize {
-        v.index()
-    }
-}
-
 /// The connector a tool shows (FMI 3.0 terminal): it joins the controller's
 /// `reference` by member name.
 const TERMINALS: &[Terminal] = &[Terminal {

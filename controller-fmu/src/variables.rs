@@ -184,12 +184,6 @@ declare_variables! {
         .describe("MPC: wall-clock time the last sample's move took, measured in the FMU");
 }
 
-impl From<Var> for usize {
-    fn from(v: Var) -> usize {
-        v.index()
-    }
-}
-
 /// The connectors a tool shows (FMI 3.0 terminals): `state` joins the
 /// plant's `state` and `reference` the ArmReference's by member name.
 pub(crate) const TERMINALS: &[Terminal] = &[

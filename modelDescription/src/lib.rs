@@ -662,6 +662,12 @@ macro_rules! declare_variables {
             }
         }
 
+        impl From<$enum_name> for usize {
+            fn from(v: $enum_name) -> usize {
+                v.index()
+            }
+        }
+
         /// The variable table: value reference = index.
         $vis const VARIABLES: &[$crate::Variable] = &[ $( $def.named(stringify!($name)), )* ];
     };

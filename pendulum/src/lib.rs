@@ -194,6 +194,19 @@ struct Terms {
     r2: f64,
 }
 
+impl Terms {
+    /// dx/dt: the velocities, and the accelerations from M(theta2) alpha = r.
+    fn state_derivative(&self, x: &State) -> State {
+        let inv_d = 1.0 / self.d;
+        State::new(
+            x[2],
+            x[3],
+            (self.m22 * self.r1 - self.m12 * self.r2) * inv_d,
+            (self.m11 * self.r2 - self.m12 * self.r1) * inv_d,
+        )
+    }
+}
+
 /// How a parameter must be bounded.
 #[derive(Clone, Copy)]
 enum Rule {
@@ -386,13 +399,7 @@ impl Params {
     pub fn derivatives(&self, x: &State, u: f64) -> State {
         let k = self.coeffs();
         let t = self.terms(&k, x, u);
-        let inv_d = 1.0 / t.d;
-        State::new(
-            x[2],
-            x[3],
-            (t.m22 * t.r1 - t.m12 * t.r2) * inv_d,
-            (t.m11 * t.r2 - t.m12 * t.r1) * inv_d,
-        )
+        t.state_derivative(x)
     }
 
     /// The analytic linearization `(A, B)` about upright rest `x = 0`, `u = 0`

@@ -98,13 +98,7 @@ impl Params {
         let [f1, f2] = friction.torques(x[2], x[3]);
         t.r1 += f1;
         t.r2 += f2 + tau_dist;
-        let inv_d = 1.0 / t.d;
-        State::new(
-            x[2],
-            x[3],
-            (t.m22 * t.r1 - t.m12 * t.r2) * inv_d,
-            (t.m11 * t.r2 - t.m12 * t.r1) * inv_d,
-        )
+        t.state_derivative(x)
     }
 
     /// The Jacobian of [`derivatives_with`](Self::derivatives_with): `(df/dx, df/du,

@@ -118,12 +118,6 @@ declare_variables! {
     J2_cross = physics::J2_CROSS.variable();
 }
 
-impl From<Var> for usize {
-    fn from(v: Var) -> usize {
-        v.index()
-    }
-}
-
 /// The connectors a tool shows (FMI 3.0 terminals): `state` joins the
 /// controller's `state` by member name.
 pub(crate) const TERMINALS: &[Terminal] = &[
