@@ -93,19 +93,13 @@ struct GraphicalRepresentation {
 
 #[derive(Serialize)]
 struct CoordinateSystem {
-    #[serde(rename = "@x1")]
-    x1: f64,
-    #[serde(rename = "@y1")]
-    y1: f64,
-    #[serde(rename = "@x2")]
-    x2: f64,
-    #[serde(rename = "@y2")]
-    y2: f64,
+    #[serde(flatten)]
+    extent: Extent,
     #[serde(rename = "@suggestedScalingFactorTo_mm")]
     scaling_to_mm: f64,
 }
 
-#[derive(Serialize)]
+#[derive(Clone, Copy, Serialize)]
 struct Extent {
     #[serde(rename = "@x1")]
     x1: f64,
@@ -115,6 +109,16 @@ struct Extent {
     x2: f64,
     #[serde(rename = "@y2")]
     y2: f64,
+}
+
+impl Extent {
+    /// From (-100, -100) to (100, 100).
+    const SQUARE: Extent = Extent {
+        x1: -100.0,
+        y1: -100.0,
+        x2: 100.0,
+        y2: 100.0,
+    };
 }
 
 #[derive(Serialize)]
@@ -169,19 +173,12 @@ pub fn terminals_and_icons_xml(info: &ModelInfo, with_icon: bool) -> String {
     let document = TerminalsAndIcons {
         fmi_version: "3.0",
         graphical_representation: with_icon.then_some(GraphicalRepresentation {
+            // The icon fills the coordinate system, 20 mm on a side.
             coordinate_system: CoordinateSystem {
-                x1: -100.0,
-                y1: -100.0,
-                x2: 100.0,
-                y2: 100.0,
+                extent: Extent::SQUARE,
                 scaling_to_mm: 0.1,
             },
-            icon: Extent {
-                x1: -100.0,
-                y1: -100.0,
-                x2: 100.0,
-                y2: 100.0,
-            },
+            icon: Extent::SQUARE,
         }),
         terminals: (!terminals.is_empty()).then_some(Terminals { terminals }),
     };
