@@ -27,18 +27,12 @@ unsafe extern "C" fn record(
     MESSAGES.lock().unwrap().push((status, text));
 }
 
-#[test]
-fn a_panic_in_the_model_is_caught_at_the_boundary() {
-    let _turn = ONE_AT_A_TIME.lock().unwrap_or_else(|e| e.into_inner());
+/// fmi3InstantiateCoSimulation of the panicking model, with `token` and the recording logger.
+fn instantiate(token: &CStr) -> fmi3_export::ffi::fmi3Instance {
     let name = CString::new("p").unwrap();
-    let token = CString::new(INFO.guid()).unwrap();
-    let ok = fmi3Status::fmi3OK;
-    let error = fmi3Status::fmi3Error;
-    // Keep the default hook from printing the deliberate panic as if it were a failure.
-    std::panic::set_hook(Box::new(|_| {}));
-    // SAFETY: the arguments follow the FMI 3.0 contract; `c` is freed once at the end.
+    // SAFETY: the arguments follow the FMI 3.0 contract.
     unsafe {
-        let c = c_api::fmi3InstantiateCoSimulation::<Panicking>(
+        c_api::fmi3InstantiateCoSimulation::<Panicking>(
             name.as_ptr(),
             token.as_ptr(),
             std::ptr::null(),
@@ -51,7 +45,21 @@ fn a_panic_in_the_model_is_caught_at_the_boundary() {
             std::ptr::null_mut(),
             Some(record),
             None,
-        );
+        )
+    }
+}
+
+#[test]
+fn a_panic_in_the_model_is_caught_at_the_boundary() {
+    let _turn = ONE_AT_A_TIME.lock().unwrap_or_else(|e| e.into_inner());
+    let token = CString::new(INFO.guid()).unwrap();
+    let ok = fmi3Status::fmi3OK;
+    let error = fmi3Status::fmi3Error;
+    // Keep the default hook from printing the deliberate panic as if it were a failure.
+    std::panic::set_hook(Box::new(|_| {}));
+    // SAFETY: the arguments follow the FMI 3.0 contract; `c` is freed once at the end.
+    unsafe {
+        let c = instantiate(&token);
         assert!(!c.is_null());
         let start = || {
             assert_eq!(
@@ -103,26 +111,9 @@ fn a_panic_in_the_model_is_caught_at_the_boundary() {
 #[test]
 fn a_wrong_instantiation_token_is_refused_with_the_reason() {
     let _turn = ONE_AT_A_TIME.lock().unwrap_or_else(|e| e.into_inner());
-    let name = CString::new("p").unwrap();
     let token = CString::new("{not-this-model}").unwrap();
     MESSAGES.lock().unwrap().clear();
-    // SAFETY: the arguments follow the FMI 3.0 contract.
-    let c = unsafe {
-        c_api::fmi3InstantiateCoSimulation::<Panicking>(
-            name.as_ptr(),
-            token.as_ptr(),
-            std::ptr::null(),
-            false,
-            false,
-            false,
-            false,
-            std::ptr::null(),
-            0,
-            std::ptr::null_mut(),
-            Some(record),
-            None,
-        )
-    };
+    let c = instantiate(&token);
     assert!(c.is_null());
     let messages = MESSAGES.lock().unwrap().clone();
     assert!(
