@@ -22,7 +22,9 @@ use fmi::fmi2::instance::{CoSimulation, Common, InstanceCS};
 use fmi::traits::{FmiImport, FmiInstance};
 use rotary_inverted_pendulum::{INFO as PLANT_INFO, Plant};
 use state_feedback_controller::{Controller, INFO as CONTROLLER_INFO};
-use test_kit::{CoSim, LoopRefs, Pair, Run, Trajectory, closed_loop, workspace_root};
+use test_kit::{
+    CoSim, LoopRefs, Pair, Run, Trajectory, assert_bit_identical, closed_loop, workspace_root,
+};
 
 const H: f64 = 1e-3;
 const STEPS: usize = 10_000;
@@ -174,24 +176,10 @@ fn the_packed_fmus_reproduce_the_sources_bit_for_bit() {
     }
     let reference = in_process().run(X0, H, STEPS);
     let hint = "(if the sources changed since dist/ was built, run ./scripts/build first)";
-    if let Some(i) = packed
-        .trajectory
-        .first_bit_difference(&reference.trajectory)
-    {
-        panic!(
-            "rust-fmi on dist/ and the models in process differ first at t = {} (max |difference| \
-             {:e}) {hint}",
-            packed.trajectory.t[i.min(packed.trajectory.t.len() - 1)],
-            packed.trajectory.max_abs_difference(&reference.trajectory)
-        );
-    }
-    assert!(
-        packed.plant_state == reference.plant_state,
-        "final plant states differ {hint}"
-    );
-    assert!(
-        packed.controller_state == reference.controller_state,
-        "final controller states differ {hint}"
+    assert_bit_identical(
+        packed,
+        &reference,
+        &format!("rust-fmi on dist/ against the models in process {hint}"),
     );
     let x = packed.trajectory.x[STEPS];
     assert!(x.iter().all(|v| v.abs() < 1e-6), "balanced at 10 s: {x:?}");
