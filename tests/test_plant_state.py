@@ -101,7 +101,8 @@ def test_fmu_state_rollback_reproduces_the_run_bit_for_bit(new_plant, config):
 def serialized_run(new_plant, config, plant=None):
     """Runs `config` (on `plant` if given), serializes after CAPTURE steps; returns the bytes,
     the time of the capture and the rest of the run."""
-    plant = plant or new_plant().initialize(**CONFIGS[config])
+    if plant is None:
+        plant = new_plant().initialize(**CONFIGS[config])
     plant.run(STEPS[:CAPTURE])
     t_capture = plant.time
     state = plant.fmu.getFMUstate()

@@ -52,12 +52,10 @@ pub fn swing_up_input(v: &Values, plant: Params) -> SwingUp {
 
 /// Whether the parameter strategy is swing_up (anything but 0 and 1 is refused).
 pub(crate) fn swing_up_strategy(v: &Values) -> Result<bool, String> {
-    match Strategy::from_value(v.integer(Var::strategy)) {
+    let value = v.integer(Var::strategy);
+    match Strategy::from_value(value) {
         Some(strategy) => Ok(strategy == Strategy::SwingUp),
-        None => Err(format!(
-            "parameter strategy = {} is not a strategy",
-            v.integer(Var::strategy)
-        )),
+        None => Err(format!("parameter strategy = {value} is not a strategy")),
     }
 }
 

@@ -15,8 +15,9 @@
 //!
 //! Each function gets `const F: &str`, its name, for its messages. The bodies
 //! use the front end's own names at its call site: `instance`, `guarded`,
-//! `need`, `slice`, `slice_mut`, `boolean`, `c_boolean` and `allowed::*`, and the
-//! C types the front end names in its `types { .. }` block.
+//! `need`, `slice`, `slice_mut`, `category_names`, `handle`, `state_pointer`,
+//! `boolean`, `c_boolean` and `allowed::*`, and the C types the front end names
+//! in its `types { .. }` block.
 
 /// Generates a front end's `c_api`, `Functions` and export macro from its
 /// list of functions (see [`crate::function_list`]).
