@@ -274,6 +274,12 @@ mod tests {
     model_description::table_tests!(INFO, include_str!("../../docs/reference.md"));
 
     #[test]
+    fn the_fast_checks_of_gets_and_sets_agree_with_the_table() {
+        let model = ArmReference::new(&Values::start(VARIABLES));
+        assert_eq!(fmu_core::testing::fast_checks_disagree(&model), None);
+    }
+
+    #[test]
     fn square_alternates_each_half_period_after_the_start() {
         let p = square();
         assert_eq!(p.value(0.5), 0.1);

@@ -1,12 +1,16 @@
 //! What may be set: a variable in the current machine state, and a value
 //! against its variable's table (range, enumeration items, the model's own
 //! check of Reals). A rejected set changes nothing.
+//!
+//! Every get and set first reads [`Access`], a few bytes per variable taken from
+//! the table when the instance is created; only a call that fails those checks
+//! goes to the table itself, for its message.
 
 // Numbers in messages: shortest round-trip digits, as in modelDescription.xml.
 use model_description::format_real as g;
-use model_description::{Causality, Initial, Kind, Variability, Variable};
+use model_description::{Causality, Initial, Kind, ValueType, Variability, Variable};
 
-use crate::instance::MachineState;
+use crate::instance::{MachineState, Mask};
 use crate::model::Model;
 use crate::values::Value;
 
@@ -87,5 +91,98 @@ pub(crate) fn check_value<M: Model>(
         }
         (Kind::Boolean { .. }, Value::Boolean(_)) => Ok(()),
         (_, value) => Err(format!("{value:?} is not of the variable's type")),
+    }
+}
+
+/// What a getter or setter checks of one variable, compact: the fast path of every call.
+#[derive(Clone, Copy, Debug)]
+pub(crate) struct Access {
+    pub(crate) ty: ValueType,
+    /// No start value: the model computes it, so a read brings it up to date and
+    /// refuses it if it is not a finite number.
+    pub(crate) calculated: bool,
+    /// The machine states in which [`settable`] allows a set.
+    settable_in: Mask,
+    /// What [`check_value`] asks of a value, the model's own check of Reals apart.
+    range: Range,
+}
+
+#[derive(Clone, Copy, Debug)]
+enum Range {
+    /// The table's min and max (infinite where it has none).
+    Real {
+        min: f64,
+        max: f64,
+    },
+    /// The table's min and max (the type's where it has none).
+    Integer {
+        min: i32,
+        max: i32,
+    },
+    Boolean,
+    /// Enumeration items are looked up in the table.
+    Items,
+}
+
+const MACHINE_STATES: [MachineState; 8] = [
+    MachineState::Instantiated,
+    MachineState::InitializationMode,
+    MachineState::StepComplete,
+    MachineState::StepFailed,
+    MachineState::Terminated,
+    MachineState::Error,
+    MachineState::EventMode,
+    MachineState::ContinuousTimeMode,
+];
+
+impl Access {
+    /// The checks of every variable of a table, in value-reference order.
+    pub(crate) fn table(variables: &[Variable]) -> Box<[Access]> {
+        variables.iter().map(Access::of).collect()
+    }
+
+    fn of(v: &Variable) -> Access {
+        let range = match v.kind {
+            Kind::Real { min, max, .. } => Range::Real {
+                min: min.unwrap_or(f64::NEG_INFINITY),
+                max: max.unwrap_or(f64::INFINITY),
+            },
+            Kind::Integer { min, max, .. } => Range::Integer {
+                min: min.unwrap_or(i32::MIN),
+                max: max.unwrap_or(i32::MAX),
+            },
+            Kind::Boolean { .. } => Range::Boolean,
+            Kind::Enumeration { .. } => Range::Items,
+        };
+        Access {
+            ty: v.value_type(),
+            calculated: !v.has_start(),
+            settable_in: MACHINE_STATES
+                .iter()
+                .filter(|&&machine| settable(machine, v).is_ok())
+                .fold(0, |mask, &machine| mask | machine as Mask),
+            range,
+        }
+    }
+
+    /// Whether a set of `value` in the machine state `machine` passes [`settable`]
+    /// and [`check_value`] (false sends the set to them for the reason).
+    pub(crate) fn admits<M: Model>(
+        &self,
+        model: &M,
+        vr: usize,
+        machine: MachineState,
+        value: Value,
+    ) -> bool {
+        self.settable_in & machine as Mask != 0
+            && match (self.range, value) {
+                // NaN passes the range here as in check_value: the model's check decides.
+                (Range::Real { min, max }, Value::Float64(x)) => {
+                    !(x < min || x > max) && model.check_real(vr, x).is_ok()
+                }
+                (Range::Integer { min, max }, Value::Int32(n)) => (min..=max).contains(&n),
+                (Range::Boolean, Value::Boolean(_)) => true,
+                _ => false,
+            }
     }
 }

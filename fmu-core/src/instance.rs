@@ -10,7 +10,7 @@ use model_description::{Causality, ValueType};
 use serde::{Deserialize, Serialize};
 
 pub(crate) use crate::checks::check_value;
-use crate::checks::settable;
+use crate::checks::{Access, settable};
 use crate::clock::Clock;
 use crate::fmu_states::FmuStates;
 use crate::logging::{Category, Logger, Status};
@@ -119,6 +119,8 @@ pub struct Instance<M: Model> {
     pub state: State<M>,
     /// The FMU states the host took of this instance (freed with it).
     pub fmu_states: FmuStates<M>,
+    /// What each get and set checks of a variable, taken from the table once.
+    access: Box<[Access]>,
 }
 
 impl<M: Model> Instance<M> {
@@ -128,6 +130,7 @@ impl<M: Model> Instance<M> {
             interface,
             state: State::start(interface),
             fmu_states: FmuStates::default(),
+            access: Access::table(M::INFO.variables),
         }
     }
 
@@ -275,35 +278,35 @@ impl<M: Model> Instance<M> {
         Status::Ok
     }
 
-    /// Looks up each value reference; an unknown one or one of another type is an error.
-    fn resolve(&self, function: &str, vrs: &[u32], ty: ValueType) -> Result<(), Status> {
-        let variables = M::INFO.variables;
+    /// Looks up each value reference; an unknown one or one of another type is an
+    /// error. Says whether one of them is calculated.
+    fn resolve(&self, function: &str, vrs: &[u32], ty: ValueType) -> Result<bool, Status> {
+        let mut calculated = false;
         for &vr in vrs {
-            match variables.get(vr as usize) {
-                None => {
-                    return Err(self.fail(
-                        Status::Error,
-                        &format!(
-                            "{function}: unknown value reference {vr} (the model has {} variables)",
-                            variables.len()
-                        ),
-                    ));
-                }
-                Some(v) if v.value_type() != ty => {
-                    return Err(self.fail(
-                        Status::Error,
-                        &format!(
-                            "{function}: variable {} (value reference {vr}) is of type {}, not {}",
-                            v.name,
-                            v.value_type().name(),
-                            ty.name()
-                        ),
-                    ));
-                }
-                Some(_) => {}
+            match self.access.get(vr as usize) {
+                Some(access) if access.ty == ty => calculated |= access.calculated,
+                _ => return Err(self.unresolved(function, vr, ty)),
             }
         }
-        Ok(())
+        Ok(calculated)
+    }
+
+    #[cold]
+    fn unresolved(&self, function: &str, vr: u32, ty: ValueType) -> Status {
+        let variables = M::INFO.variables;
+        let message = match variables.get(vr as usize) {
+            None => format!(
+                "{function}: unknown value reference {vr} (the model has {} variables)",
+                variables.len()
+            ),
+            Some(v) => format!(
+                "{function}: variable {} (value reference {vr}) is of type {}, not {}",
+                v.name,
+                v.value_type().name(),
+                ty.name()
+            ),
+        };
+        self.fail(Status::Error, &message)
     }
 
     /// Why a getter of `vrs` must not answer OK: the first calculated value among them that is
@@ -311,6 +314,17 @@ impl<M: Model> Instance<M> {
     /// accelerations infinite), with the inputs that drove it. Parameters keep their own values
     /// (u_sat = INF means no limit).
     fn non_finite(&self, vrs: &[u32]) -> Option<String> {
+        let finite = |vr: u32| match self.state.values.get(vr as usize) {
+            Value::Float64(x) => x.is_finite(),
+            Value::Float32(x) => x.is_finite(),
+            _ => true,
+        };
+        if vrs
+            .iter()
+            .all(|&vr| !self.access[vr as usize].calculated || finite(vr))
+        {
+            return None;
+        }
         let variables = M::INFO.variables;
         let (name, x) = vrs.iter().find_map(|&vr| {
             let v = &variables[vr as usize];
@@ -379,14 +393,12 @@ impl<M: Model> Instance<M> {
         out: &mut [T],
         convert: impl Fn(Value) -> T,
     ) -> Status {
-        if let Err(status) = self.resolve(function, vrs, ty) {
-            return status;
-        }
         // Stored values (parameters, inputs) stay readable while invalid
         // parameters keep the calculated ones from being computed.
-        let calculated = vrs
-            .iter()
-            .any(|&vr| !M::INFO.variables[vr as usize].has_start());
+        let calculated = match self.resolve(function, vrs, ty) {
+            Ok(calculated) => calculated,
+            Err(status) => return status,
+        };
         if calculated && let Err(status) = self.refresh_for(function, Some(vrs)) {
             return status;
         }
@@ -411,10 +423,15 @@ impl<M: Model> Instance<M> {
         if let Err(status) = self.resolve(function, vrs, ty) {
             return status;
         }
+        let machine = self.state.machine;
         for (i, &vr) in vrs.iter().enumerate() {
             let value = value_at(i);
+            let access = &self.access[vr as usize];
+            if access.admits(&self.state.model, vr as usize, machine, value) {
+                continue;
+            }
             let v = &M::INFO.variables[vr as usize];
-            if let Err(why) = settable(self.state.machine, v) {
+            if let Err(why) = settable(machine, v) {
                 return self.fail(
                     Status::Error,
                     &format!("{function}: cannot set {}: {why}", v.name),

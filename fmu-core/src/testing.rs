@@ -1,11 +1,13 @@
-//! Test support shared by the front ends' tests (never called across the C ABI):
-//! [`Panicking`], a model that panics on purpose.
+//! Test support shared by the front ends' and the models' tests (never called
+//! across the C ABI): [`Panicking`], a model that panics on purpose, and
+//! [`fast_checks_disagree`].
 
 use std::sync::OnceLock;
 
-use model_description::{Causality::*, ModelInfo, Variability::*, Variable, units};
+use model_description::{Causality::*, Kind, ModelInfo, Variability::*, Variable, units};
 
-use crate::{Experiment, Logger, Model, ModelError, StepError, Values};
+use crate::checks::{Access, check_value, settable};
+use crate::{Experiment, Logger, MachineState, Model, ModelError, StepError, Value, Values};
 
 const VARIABLES: &[Variable] = &[
     Variable::real(&units::DIMENSIONLESS, Input, Continuous)
@@ -73,5 +75,82 @@ impl Model for Panicking {
     fn restore(&mut self, steps: f64, _: &Values) -> Result<(), String> {
         self.steps = steps;
         Ok(())
+    }
+}
+
+/// The first case, if any, in which the compact checks every get and set makes
+/// first disagree with the table's own (`settable` and `check_value`): each
+/// variable of `M`, in each machine state, with values at and beyond its range
+/// and the non-finite ones. Enumerations may only be sent to the table: their
+/// items are looked up there.
+pub fn fast_checks_disagree<M: Model>(model: &M) -> Option<String> {
+    const MACHINES: [MachineState; 8] = [
+        MachineState::Instantiated,
+        MachineState::InitializationMode,
+        MachineState::StepComplete,
+        MachineState::StepFailed,
+        MachineState::Terminated,
+        MachineState::Error,
+        MachineState::EventMode,
+        MachineState::ContinuousTimeMode,
+    ];
+    let table = Access::table(M::INFO.variables);
+    for (vr, (v, access)) in M::INFO.variables.iter().zip(table.iter()).enumerate() {
+        for machine in MACHINES {
+            for value in probes(v) {
+                let fast = access.admits(model, vr, machine, value);
+                let slow = settable(machine, v).is_ok() && check_value(model, v, vr, value).is_ok();
+                // an enumeration's set the fast check leaves to the table is no disagreement
+                let left_to_table = matches!(v.kind, Kind::Enumeration { .. }) && !fast;
+                if fast != slow && !left_to_table {
+                    return Some(format!(
+                        "{} = {value:?} in {machine:?}: the fast check says {fast}, the table {slow}",
+                        v.name
+                    ));
+                }
+            }
+        }
+    }
+    None
+}
+
+/// Values of `v`'s type at and beyond its range, and the usual suspects.
+fn probes(v: &Variable) -> Vec<Value> {
+    match v.kind {
+        Kind::Real { min, max, .. } => {
+            let mut x = vec![
+                0.0,
+                1.0,
+                -1.0,
+                1e300,
+                -1e300,
+                f64::INFINITY,
+                f64::NEG_INFINITY,
+            ];
+            x.push(f64::NAN);
+            for bound in [min, max].into_iter().flatten() {
+                x.extend([bound, bound.next_down(), bound.next_up()]);
+            }
+            x.into_iter().map(Value::Float64).collect()
+        }
+        Kind::Integer { min, max, .. } => {
+            let mut n = vec![0, 1, -1, i32::MIN, i32::MAX];
+            for bound in [min, max].into_iter().flatten() {
+                n.extend([bound, bound.saturating_sub(1), bound.saturating_add(1)]);
+            }
+            n.into_iter().map(Value::Int32).collect()
+        }
+        Kind::Enumeration { .. } => (-1..8).map(Value::Int32).collect(),
+        Kind::Boolean { .. } => vec![Value::Boolean(false), Value::Boolean(true)],
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_fast_checks_agree_with_the_table() {
+        assert_eq!(fast_checks_disagree(&Panicking { steps: 0.0 }), None);
     }
 }
