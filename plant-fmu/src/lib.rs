@@ -132,11 +132,11 @@ impl Model for Plant {
     }
 
     fn calculate(&mut self, v: &mut Values) -> Result<(), String> {
-        self.update(v, |_| true).map(|_| ())
+        self.update(v, Costly::ALL).map(|_| ())
     }
 
     fn calculate_some(&mut self, v: &mut Values, vrs: &[u32]) -> Result<bool, String> {
-        self.update(v, |var| vrs.contains(&(var.index() as u32)))
+        self.update(v, Costly::among(vrs))
     }
 
     fn exit_initialization(
@@ -332,12 +332,11 @@ impl Plant {
         ))
     }
 
-    /// The calculated parameters A_i_j, B_i for the current parameters.
     /// Brings the outputs up to date: the state and the motor's always (they cost
     /// next to nothing), the energy, the encoder readings and the accelerations
-    /// (one evaluation of the right-hand side) when `wanted` names one of them, or
-    /// before the run starts. Says whether all of them are now current.
-    fn update(&mut self, v: &mut Values, wanted: impl Fn(Var) -> bool) -> Result<bool, String> {
+    /// (one evaluation of the right-hand side) when `wanted` has them, and every
+    /// one before the run starts. Says whether all of them are now current.
+    fn update(&mut self, v: &mut Values, wanted: Costly) -> Result<bool, String> {
         if !self.initialized {
             // Before the run starts, outputs show the initial state for the current parameters.
             self.params = params(v);
@@ -349,7 +348,11 @@ impl Plant {
             self.realism = Realism::from_values(v)?;
             self.write_linearization(v);
         }
-        let every = !self.initialized;
+        let wanted = if self.initialized {
+            wanted
+        } else {
+            Costly::ALL
+        };
         let u = self.realism.applied_voltage(v.real(Var::u));
         let p = &self.params;
         for (var, x) in STATE_VARS.iter().zip(self.x.iter()) {
@@ -358,29 +361,23 @@ impl Plant {
         v.set_real(Var::current, p.motor_current(self.x[2], u));
         v.set_real(Var::tau1, p.motor_torque(self.x[2], u));
         v.set_real(Var::u_applied, u);
-        let mut all = true;
-        if every || wanted(Var::energy) {
+        if wanted.energy {
             v.set_real(Var::energy, p.energy(&self.x));
-        } else {
-            all = false;
         }
-        if every || wanted(Var::theta1_meas) || wanted(Var::theta2_meas) {
+        if wanted.measured {
             let sample = self.realism.noise_index(self.elapsed);
             v.set_real(Var::theta1_meas, self.realism.measure(self.x[0], 0, sample));
             v.set_real(Var::theta2_meas, self.realism.measure(self.x[1], 1, sample));
-        } else {
-            all = false;
         }
-        if every || wanted(Var::alpha1) || wanted(Var::alpha2) {
+        if wanted.accelerations {
             let dx = self.rhs(u, v.real(Var::tau_dist))(&self.x);
             v.set_real(Var::alpha1, dx[2]);
             v.set_real(Var::alpha2, dx[3]);
-        } else {
-            all = false;
         }
-        Ok(all)
+        Ok(wanted.energy && wanted.measured && wanted.accelerations)
     }
 
+    /// The calculated parameters A_i_j, B_i for the current parameters.
     fn write_linearization(&self, v: &mut Values) {
         let (a, b) = self.params.linearize_upright();
         for i in 0..4 {
@@ -477,6 +474,47 @@ impl Plant {
             ));
         }
         Ok(row)
+    }
+}
+
+/// The outputs that cost more than a copy, each computed only when read.
+#[derive(Clone, Copy)]
+struct Costly {
+    energy: bool,
+    /// theta1_meas, theta2_meas: noise and quantization.
+    measured: bool,
+    /// alpha1, alpha2: an evaluation of the right-hand side.
+    accelerations: bool,
+}
+
+impl Costly {
+    const ALL: Costly = Costly {
+        energy: true,
+        measured: true,
+        accelerations: true,
+    };
+
+    /// Those among the value references `vrs`.
+    fn among(vrs: &[u32]) -> Costly {
+        const ENERGY: u32 = Var::energy as u32;
+        const THETA1_MEAS: u32 = Var::theta1_meas as u32;
+        const THETA2_MEAS: u32 = Var::theta2_meas as u32;
+        const ALPHA1: u32 = Var::alpha1 as u32;
+        const ALPHA2: u32 = Var::alpha2 as u32;
+        let mut costly = Costly {
+            energy: false,
+            measured: false,
+            accelerations: false,
+        };
+        for &vr in vrs {
+            match vr {
+                ENERGY => costly.energy = true,
+                THETA1_MEAS | THETA2_MEAS => costly.measured = true,
+                ALPHA1 | ALPHA2 => costly.accelerations = true,
+                _ => {}
+            }
+        }
+        costly
     }
 }
 
