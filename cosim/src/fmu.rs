@@ -166,15 +166,21 @@ macro_rules! checked_calls {
 }
 
 impl Instance {
+    #[inline]
     fn check(&self, call: &str, result: Result<Fmi2Res, Fmi2Error>) -> Result<(), Error> {
         match result {
             Ok(_) => Ok(()),
-            Err(e) => Err(Error::Fmi {
-                component: self.name.clone(),
-                call: call.to_owned(),
-                status: status_name(e),
-                messages: crate::log::of_instance(&self.name),
-            }),
+            Err(e) => Err(self.failed(call, e)),
+        }
+    }
+
+    #[cold]
+    fn failed(&self, call: &str, e: Fmi2Error) -> Error {
+        Error::Fmi {
+            component: self.name.clone(),
+            call: call.to_owned(),
+            status: status_name(e),
+            messages: crate::log::of_instance(&self.name),
         }
     }
 

@@ -235,10 +235,8 @@ impl System {
                     state.fetch(fetch, &mut instances[fetch.comp])?;
                 }
                 Action::Push(c) => {
-                    for (link, &source) in self.links.iter().zip(&plan.point_source) {
-                        if link.dst == c {
-                            state.connect(link, source);
-                        }
+                    for &(link, source) in &plan.point_links[c] {
+                        state.connect(&self.links[link], source);
                     }
                     state.push(&plan.pushes[c], &mut instances[c])?;
                 }

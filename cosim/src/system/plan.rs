@@ -44,8 +44,10 @@ pub(super) struct Plan {
     /// Per component: everything it records or connects, read last.
     pub(super) final_fetch: Vec<Fetch>,
     pub(super) pushes: Vec<Push>,
-    /// Per link: the slot of its source value in `point`, and in `final_fetch`.
-    pub(super) point_source: Vec<usize>,
+    /// Per component: the links into it, each with the slot of its source
+    /// value in `point` (what its push connects first).
+    pub(super) point_links: Vec<Vec<(usize, usize)>>,
+    /// Per link: the slot of its source value in `final_fetch`.
     pub(super) final_source: Vec<usize>,
     /// Per recorded column: (kind, slot) where the ordering reads it.
     pub(super) record: Vec<(Kind, usize)>,
@@ -171,7 +173,12 @@ impl System {
             point: point.actions,
             final_fetch,
             pushes: self.pushes(),
-            point_source: point.source,
+            point_links: (0..n)
+                .map(|c| {
+                    let into_c = self.links.iter().enumerate().filter(|(_, l)| l.dst == c);
+                    into_c.map(|(i, _)| (i, point.source[i])).collect()
+                })
+                .collect(),
             final_source,
             record,
             record_final,

@@ -166,12 +166,8 @@ impl State {
     }
 
     /// A read value as recorded (f64).
-    pub(super) fn value(&self, (kind, slot): (Kind, usize)) -> f64 {
-        match kind {
-            Kind::Real => self.real[slot],
-            Kind::Int => f64::from(self.int[slot]),
-            Kind::Bool => f64::from(self.bool[slot]),
-        }
+    pub(super) fn value(&self, column: (Kind, usize)) -> f64 {
+        recorded(&self.real, &self.int, &self.bool, column)
     }
 
     /// The connector value of `link` from the read value in `source`.
@@ -184,11 +180,25 @@ impl State {
     }
 
     pub(super) fn record(&mut self, plan: &Plan, t: f64) {
-        self.recording.time.push(t);
-        for &column in &plan.record {
-            let value = self.value(column);
-            self.recording.values.push(value);
-        }
+        let State {
+            real,
+            int,
+            bool,
+            recording,
+            ..
+        } = self;
+        recording.time.push(t);
+        let row = plan.record.iter().map(|&c| recorded(real, int, bool, c));
+        recording.values.extend(row);
+    }
+}
+
+/// The read value in `(kind, slot)` as recorded (f64).
+fn recorded(real: &[f64], int: &[i32], bool: &[i32], (kind, slot): (Kind, usize)) -> f64 {
+    match kind {
+        Kind::Real => real[slot],
+        Kind::Int => f64::from(int[slot]),
+        Kind::Bool => f64::from(bool[slot]),
     }
 }
 
