@@ -222,10 +222,6 @@ impl Standard for Fmi2 {
         (model_exchange, co_simulation)
     }
 
-    fn real_types(info: &ModelInfo) -> Vec<&'static RealType> {
-        super::real_types(info)
-    }
-
     fn type_definitions(
         reals: &[&'static RealType],
         enums: &[&'static EnumType],

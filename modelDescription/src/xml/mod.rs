@@ -48,7 +48,9 @@ pub trait Standard {
     /// The interface elements the model's capabilities declare.
     fn interfaces(info: &ModelInfo) -> (Option<Self::ModelExchange>, Self::CoSimulation);
     /// The Real types of the table, and those the standard adds (time's).
-    fn real_types(info: &ModelInfo) -> Vec<&'static RealType>;
+    fn real_types(info: &ModelInfo) -> Vec<&'static RealType> {
+        real_types(info)
+    }
     fn type_definitions(
         reals: &[&'static RealType],
         enums: &[&'static EnumType],
