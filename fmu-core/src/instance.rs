@@ -160,20 +160,27 @@ impl<M: Model> Instance<M> {
     }
 
     /// An error with "illegal call sequence" unless the call is allowed now.
+    #[inline]
     pub fn check_state(&self, function: &str, mask: Mask) -> Result<(), Status> {
         if self.state.machine as u8 & mask != 0 {
             Ok(())
         } else {
-            Err(self.fail(
-                Status::Error,
-                &format!(
-                    "{function}: illegal call sequence: not allowed in state {:?}",
-                    self.state.machine
-                ),
-            ))
+            Err(self.illegal_call(function))
         }
     }
 
+    #[cold]
+    fn illegal_call(&self, function: &str) -> Status {
+        self.fail(
+            Status::Error,
+            &format!(
+                "{function}: illegal call sequence: not allowed in state {:?}",
+                self.state.machine
+            ),
+        )
+    }
+
+    #[inline]
     pub fn log_call(&self, text: impl FnOnce() -> String) {
         if self.logger.is_enabled(Category::Calls) {
             self.logger.log(Status::Ok, Category::Calls, &text());
@@ -313,6 +320,7 @@ impl<M: Model> Instance<M> {
     /// not a finite number (finite inputs can still overflow the model: u = 1e308 makes the
     /// accelerations infinite), with the inputs that drove it. Parameters keep their own values
     /// (u_sat = INF means no limit).
+    #[inline]
     fn non_finite(&self, vrs: &[u32]) -> Option<String> {
         let finite = |vr: u32| match self.state.values.get(vr as usize) {
             Value::Float64(x) => x.is_finite(),
@@ -323,8 +331,14 @@ impl<M: Model> Instance<M> {
             .iter()
             .all(|&vr| !self.access[vr as usize].calculated || finite(vr))
         {
-            return None;
+            None
+        } else {
+            self.why_not_finite(vrs)
         }
+    }
+
+    #[cold]
+    fn why_not_finite(&self, vrs: &[u32]) -> Option<String> {
         let variables = M::INFO.variables;
         let (name, x) = vrs.iter().find_map(|&vr| {
             let v = &variables[vr as usize];

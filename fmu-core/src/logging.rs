@@ -71,6 +71,7 @@ impl Logger {
         }
     }
 
+    #[inline]
     pub fn is_enabled(&self, category: Category) -> bool {
         self.enabled[category as usize]
     }
