@@ -124,17 +124,6 @@ enum Range {
     Items,
 }
 
-const MACHINE_STATES: [MachineState; 8] = [
-    MachineState::Instantiated,
-    MachineState::InitializationMode,
-    MachineState::StepComplete,
-    MachineState::StepFailed,
-    MachineState::Terminated,
-    MachineState::Error,
-    MachineState::EventMode,
-    MachineState::ContinuousTimeMode,
-];
-
 impl Access {
     /// The checks of every variable of a table, in value-reference order.
     pub(crate) fn table(variables: &[Variable]) -> Box<[Access]> {
@@ -157,7 +146,7 @@ impl Access {
         Access {
             ty: v.value_type(),
             calculated: !v.has_start(),
-            settable_in: MACHINE_STATES
+            settable_in: MachineState::ALL
                 .iter()
                 .filter(|&&machine| settable(machine, v).is_ok())
                 .fold(0, |mask, &machine| mask | machine as Mask),

@@ -53,6 +53,17 @@ pub enum Interface {
 }
 
 impl MachineState {
+    pub const ALL: [MachineState; 8] = [
+        MachineState::Instantiated,
+        MachineState::InitializationMode,
+        MachineState::StepComplete,
+        MachineState::StepFailed,
+        MachineState::Terminated,
+        MachineState::Error,
+        MachineState::EventMode,
+        MachineState::ContinuousTimeMode,
+    ];
+
     /// Whether the state belongs to `interface` (a snapshot must be consistent).
     pub fn belongs_to(self, interface: Interface) -> bool {
         use MachineState::*;

@@ -84,19 +84,9 @@ impl Model for Panicking {
 /// and the non-finite ones. Enumerations may only be sent to the table: their
 /// items are looked up there.
 pub fn fast_checks_disagree<M: Model>(model: &M) -> Option<String> {
-    const MACHINES: [MachineState; 8] = [
-        MachineState::Instantiated,
-        MachineState::InitializationMode,
-        MachineState::StepComplete,
-        MachineState::StepFailed,
-        MachineState::Terminated,
-        MachineState::Error,
-        MachineState::EventMode,
-        MachineState::ContinuousTimeMode,
-    ];
     let table = Access::table(M::INFO.variables);
     for (vr, (v, access)) in M::INFO.variables.iter().zip(table.iter()).enumerate() {
-        for machine in MACHINES {
+        for machine in MachineState::ALL {
             for value in probes(v) {
                 let fast = access.admits(model, vr, machine, value);
                 let slow = settable(machine, v).is_ok() && check_value(model, v, vr, value).is_ok();
