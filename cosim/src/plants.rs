@@ -52,11 +52,17 @@ struct Resolved {
     steps_per_action: usize,
 }
 
+/// Parameter values for some of a worker's instances: (index within the
+/// worker, one value per parameter).
+type Rows = Vec<(usize, Vec<f64>)>;
+
 enum Job {
     /// (instance index within the worker, parameter values).
-    Reset(Vec<(usize, Vec<f64>)>),
-    /// The inputs of every instance of the worker, instance after instance.
-    Step(Vec<f64>),
+    Reset(Rows),
+    /// The inputs of every instance of the worker, instance after instance,
+    /// and the instances (in increasing order) that start afresh with these
+    /// parameter values instead of stepping.
+    Step(Vec<f64>, Rows),
 }
 
 /// A worker's answer: the observations of the instances the job concerned
@@ -211,35 +217,7 @@ impl Plants {
         indices: &[usize],
         values: &[f64],
     ) -> Result<(Vec<f64>, Vec<String>), Error> {
-        let width = self.spec.parameters.len();
-        if values.len() != indices.len() * width {
-            return Err(settings(format!(
-                "reset: {} values for {} instances of {width} parameters",
-                values.len(),
-                indices.len()
-            )));
-        }
-        let mut per_worker: Vec<Vec<(usize, Vec<f64>)>> = vec![Vec::new(); self.workers.len()];
-        let mut order = Vec::with_capacity(indices.len());
-        for (row, &i) in indices.iter().enumerate() {
-            let Some(w) = self
-                .workers
-                .iter()
-                .position(|w| (w.first..w.first + w.count).contains(&i))
-            else {
-                return Err(settings(format!(
-                    "reset: instance {i} does not exist (there are {})",
-                    self.count
-                )));
-            };
-            if order.contains(&i) {
-                return Err(settings(format!("reset: instance {i} given twice")));
-            }
-            order.push(i);
-            let row_values = values[row * width..(row + 1) * width].to_vec();
-            check_values(&self.resolved.parameters, i, &row_values)?;
-            per_worker[w].push((i - self.workers[w].first, row_values));
-        }
+        let per_worker = self.rows_by_worker("reset", indices, values)?;
         let busy: Vec<(usize, Vec<usize>)> = per_worker
             .iter()
             .enumerate()
@@ -286,6 +264,20 @@ impl Plants {
     /// values per instance, instance after instance; the observations come
     /// back in the same layout, with the FMUs' log messages.
     pub fn step(&self, inputs: &[f64]) -> Result<(Vec<f64>, Vec<String>), Error> {
+        self.step_restarting(inputs, &[], &[])
+    }
+
+    /// One action of every instance, as [`Plants::step`], except that the
+    /// instances `restarts` start afresh with `values` (as [`Plants::reset`])
+    /// instead of stepping: their inputs are ignored and their observation is
+    /// a reset's. One round trip to the workers for both, which is what an
+    /// autoresetting vector environment needs.
+    pub fn step_restarting(
+        &self,
+        inputs: &[f64],
+        restarts: &[usize],
+        values: &[f64],
+    ) -> Result<(Vec<f64>, Vec<String>), Error> {
         let n_in = self.spec.inputs.len();
         if inputs.len() != self.count * n_in {
             return Err(settings(format!(
@@ -302,10 +294,12 @@ impl Plants {
                 inputs[k]
             )));
         }
-        for w in 0..self.workers.len() {
+        let per_worker = self.rows_by_worker("step", restarts, values)?;
+        for (w, mut rows) in per_worker.into_iter().enumerate() {
             let range = self.workers[w].first * n_in
                 ..(self.workers[w].first + self.workers[w].count) * n_in;
-            self.send(w, Job::Step(inputs[range].to_vec()))?;
+            rows.sort_by_key(|&(k, _)| k);
+            self.send(w, Job::Step(inputs[range].to_vec(), rows))?;
         }
         let mut observations = Vec::with_capacity(self.count * self.spec.observe.len());
         let mut log = Vec::new();
@@ -323,6 +317,45 @@ impl Plants {
             Some(e) => Err(e),
             None => Ok((observations, log)),
         }
+    }
+
+    /// The rows of `values` (one of `spec.parameters.len()` per index) for
+    /// the instances `indices`, checked and handed to the worker that owns
+    /// each, as (index within the worker, values) in the order of `indices`.
+    fn rows_by_worker(
+        &self,
+        call: &str,
+        indices: &[usize],
+        values: &[f64],
+    ) -> Result<Vec<Rows>, Error> {
+        let width = self.spec.parameters.len();
+        if values.len() != indices.len() * width {
+            return Err(settings(format!(
+                "{call}: {} values for {} instances of {width} parameters",
+                values.len(),
+                indices.len()
+            )));
+        }
+        let mut per_worker: Vec<Rows> = vec![Vec::new(); self.workers.len()];
+        for (row, &i) in indices.iter().enumerate() {
+            let Some(w) = self
+                .workers
+                .iter()
+                .position(|w| (w.first..w.first + w.count).contains(&i))
+            else {
+                return Err(settings(format!(
+                    "{call}: instance {i} does not exist (there are {})",
+                    self.count
+                )));
+            };
+            if indices[..row].contains(&i) {
+                return Err(settings(format!("{call}: instance {i} given twice")));
+            }
+            let row_values = values[row * width..(row + 1) * width].to_vec();
+            check_values(&self.resolved.parameters, i, &row_values)?;
+            per_worker[w].push((i - self.workers[w].first, row_values));
+        }
+        Ok(per_worker)
     }
 
     fn send(&self, w: usize, job: Job) -> Result<(), Error> {
@@ -441,15 +474,21 @@ fn work(
         let mut out = Vec::new();
         let result = match job {
             Job::Reset(rows) => rows.iter().try_for_each(|(k, values)| {
-                let previous = instances[*k].take().map(|r| r.instance);
-                let running = instances[*k].insert(start(fmu, spec, &names[*k], previous, values)?);
-                running.instance.get_real(&spec.observe, &mut observation)?;
+                let slot = &mut instances[*k];
+                restart(fmu, spec, &names[*k], slot, values, &mut observation)?;
                 out.extend_from_slice(&observation);
                 Ok(())
             }),
-            Job::Step(inputs) => {
+            Job::Step(inputs, restarts) => {
                 let n_in = spec.inputs.len();
+                let mut restarts = restarts.iter().peekable();
                 (0..count).try_for_each(|k| {
+                    if let Some((_, values)) = restarts.next_if(|(r, _)| *r == k) {
+                        let slot = &mut instances[k];
+                        restart(fmu, spec, &names[k], slot, values, &mut observation)?;
+                        out.extend_from_slice(&observation);
+                        return Ok(());
+                    }
                     let Some(running) = instances[k].as_mut() else {
                         return Err(settings(format!(
                             "step: instance {} has not been reset",
@@ -474,6 +513,21 @@ fn work(
             break;
         }
     }
+}
+
+/// The instance in `slot` starts afresh with `values` ([`start`]); its
+/// observation is read into `observation`.
+fn restart(
+    fmu: &Fmu,
+    spec: &Resolved,
+    name: &str,
+    slot: &mut Option<Running>,
+    values: &[f64],
+    observation: &mut [f64],
+) -> Result<(), Error> {
+    let previous = slot.take().map(|r| r.instance);
+    let running = slot.insert(start(fmu, spec, name, previous, values)?);
+    running.instance.get_real(&spec.observe, observation)
 }
 
 /// An episode from t = 0: the previous instance reset (fmi2Reset costs a

@@ -138,6 +138,44 @@ fn a_reset_of_some_instances_answers_in_their_order() {
     assert_eq!(obs[6], parameters(0)[0]);
 }
 
+#[test]
+fn a_step_that_restarts_some_instances_is_a_step_of_the_others_and_a_reset() {
+    let fmu = plant_fmu();
+    let (count, restarts) = (5, [3, 0]);
+    let values = [parameters(7), parameters(8)].concat();
+    let (merged, apart) = (
+        Plants::new(fmu.clone(), count, spec(2)).unwrap(),
+        Plants::new(fmu, count, spec(2)).unwrap(),
+    );
+    let (mut merged_rows, mut apart_rows) = (
+        trajectory(&merged, count, 10),
+        trajectory(&apart, count, 10),
+    );
+    let (obs, _) = merged
+        .step_restarting(&inputs(count, 10), &restarts, &values)
+        .unwrap();
+    let (mut expected, _) = apart.step(&inputs(count, 10)).unwrap();
+    let (reset, _) = apart.reset(&restarts, &values).unwrap();
+    let n_obs = obs.len() / count;
+    for (row, &i) in restarts.iter().enumerate() {
+        expected[i * n_obs..(i + 1) * n_obs]
+            .copy_from_slice(&reset[row * n_obs..(row + 1) * n_obs]);
+    }
+    assert_eq!(obs, expected);
+    assert_eq!(obs[3 * n_obs + 1], parameters(7)[0]); // instance 3 starts at its theta2_0
+    for k in 11..40 {
+        merged_rows.extend(merged.step(&inputs(count, k)).unwrap().0);
+        apart_rows.extend(apart.step(&inputs(count, k)).unwrap().0);
+    }
+    assert_eq!(merged_rows, apart_rows);
+    let twice = [parameters(1), parameters(1)].concat();
+    let message = refusal(merged.step_restarting(&inputs(count, 0), &[1, 1], &twice));
+    assert!(
+        message.contains("step: instance 1 given twice"),
+        "{message}"
+    );
+}
+
 fn refusal(result: Result<impl std::fmt::Debug, cosim::Error>) -> String {
     result.unwrap_err().to_string()
 }

@@ -160,6 +160,13 @@ class _Plants:
         randomized parameters, the initial angle (unless x0 is given) and the noise seed."""
         if x0 is not None and not (len(x0) == 4 and all(math.isfinite(float(v)) for v in x0)):
             raise ValueError(f"x0 = {x0!r}: must be four finite numbers (theta1, theta2, omega1, omega2)")
+        rows = self.episode_rows(indices, x0)
+        raw, _ = self.native.reset(list(indices), rows.tobytes())
+        raw = np.frombuffer(raw).reshape(len(indices), -1)
+        return self.started(indices, rows, raw)
+
+    def episode_rows(self, indices, x0=None):
+        """The parameter rows of new episodes of the plants `indices`, drawn from their generators."""
         rows = np.tile(self.base_row, (len(indices), 1))
         up = 0.0 if self.task.task == "balance" else math.pi
         spread = self.task.initial_angle
@@ -173,9 +180,11 @@ class _Plants:
             else:
                 rows[k, self.initial_columns] = [float(v) for v in x0]
             rows[k, self.seed_column] = rng.integers(0, 2**31 - 1)
-        raw, _ = self.native.reset(list(indices), rows.tobytes())
+        return rows
+
+    def started(self, indices, rows, raw):
+        """The first observations of the episodes `indices` begun with `rows`, read as `raw`."""
         self.rows[indices] = rows
-        raw = np.frombuffer(raw).reshape(len(indices), -1)
         self.previous[indices] = raw[:, :2]
         self.elapsed[indices] = 0
         return self.observe(raw, self.previous[indices], first=True)
@@ -198,19 +207,27 @@ class _Plants:
     # native call: in numpy they take some forty calls of a microsecond each) and of one
     # (Python floats, at a fraction of numpy's overhead on one value): the same operations in
     # the same order, so that both give the same bits.
-    def step(self, actions):
-        task = self.task
+    #
+    # The plants `restart` begin new episodes in the same native call instead of stepping (their
+    # actions are ignored): their observation is the reset's, their reward 0, not terminated.
+    def step(self, actions, restart=()):
         u = np.minimum(np.maximum(np.asarray(actions, dtype=float).reshape(self.n), -self.u_max), self.u_max)
         u_bytes = u.tobytes()
-        raw, log = self.native.step(u_bytes)
+        rows = self.episode_rows(restart) if len(restart) else None
+        raw, log = self.native.step(u_bytes, [int(i) for i in restart], None if rows is None else rows.tobytes())
         obs, reward, terminated, state = self.kernel(raw, self.previous.tobytes(), u_bytes, *self.task_arguments)
         raw = np.frombuffer(raw).reshape(self.n, -1)
+        obs = np.frombuffer(obs).reshape(self.n, 4).copy() if len(restart) else np.frombuffer(obs).reshape(self.n, 4)
         self.previous = raw[:, :2].copy()
         self.elapsed += 1
         terminated = np.frombuffer(terminated, dtype=bool)
+        if len(restart):
+            obs[restart] = self.started(restart, rows, raw[restart])
+            reward, terminated = np.frombuffer(reward).copy(), terminated.copy()
+            reward[restart], terminated[restart] = 0.0, False
         truncated = self.elapsed >= self.max_steps
         truncated &= ~terminated
-        return (np.frombuffer(obs).reshape(self.n, 4), np.frombuffer(reward), terminated, truncated,
+        return (obs, np.frombuffer(reward), terminated, truncated,
                 np.frombuffer(state).reshape(self.n, 4), raw[:, 6].copy(), log)
 
     def step_one(self, action):
@@ -344,11 +361,8 @@ class PendulumVectorEnv(VectorEnv):
         return self._obs.copy(), {}
 
     def step(self, actions):
-        obs, reward, terminated, truncated, state, applied, log = self.plants.step(actions)
-        if self._done.any():
-            again = np.flatnonzero(self._done)
-            obs[again] = self.plants.reset(list(again))
-            reward[again], terminated[again], truncated[again] = 0.0, False, False
+        obs, reward, terminated, truncated, state, applied, log = self.plants.step(
+            actions, restart=np.flatnonzero(self._done))
         self._done = terminated | truncated
         self._obs = obs
         infos = {"state": state, "_state": np.ones(self.num_envs, dtype=bool)}

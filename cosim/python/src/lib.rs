@@ -635,14 +635,20 @@ impl Plants {
     }
 
     /// One action of every instance (bytes of float64, len(inputs) per
-    /// instance): (the observations as bytes, the FMUs' log messages).
+    /// instance), except the instances `restarts`, which start afresh with
+    /// `values` as a reset does, in the same call: (the observations as
+    /// bytes, the FMUs' log messages).
+    #[pyo3(signature = (inputs, restarts = Vec::new(), values = None))]
     fn step<'py>(
         &self,
         py: Python<'py>,
         inputs: &[u8],
+        restarts: Vec<usize>,
+        values: Option<&[u8]>,
     ) -> PyResult<(Bound<'py, PyBytes>, Vec<String>)> {
         let inputs = f64s_of(inputs, "step inputs")?;
-        let (obs, log) = self.with(py, |p| p.step(&inputs))?;
+        let values = f64s_of(values.unwrap_or_default(), "restart values")?;
+        let (obs, log) = self.with(py, |p| p.step_restarting(&inputs, &restarts, &values))?;
         Ok((f64_bytes(py, &obs)?, log))
     }
 }
