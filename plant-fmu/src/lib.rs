@@ -332,10 +332,10 @@ impl Plant {
         ))
     }
 
-    /// Brings the outputs up to date: the state and the motor's always (they cost
-    /// next to nothing), the energy, the encoder readings and the accelerations
-    /// (one evaluation of the right-hand side) when `wanted` has them, and every
-    /// one before the run starts. Says whether all of them are now current.
+    /// Brings the outputs up to date: the state always (a copy), the motor's, the
+    /// energy, the encoder readings and the accelerations (one evaluation of the
+    /// right-hand side) when `wanted` has them, and every one before the run
+    /// starts. Says whether all of them are now current.
     fn update(&mut self, v: &mut Values, wanted: Costly) -> Result<bool, String> {
         if !self.initialized {
             // Before the run starts, outputs show the initial state for the current parameters.
@@ -358,9 +358,11 @@ impl Plant {
         for (var, x) in STATE_VARS.iter().zip(self.x.iter()) {
             v.set_real(*var, *x);
         }
-        v.set_real(Var::current, p.motor_current(self.x[2], u));
-        v.set_real(Var::tau1, p.motor_torque(self.x[2], u));
-        v.set_real(Var::u_applied, u);
+        if wanted.motor {
+            v.set_real(Var::current, p.motor_current(self.x[2], u));
+            v.set_real(Var::tau1, p.motor_torque(self.x[2], u));
+            v.set_real(Var::u_applied, u);
+        }
         if wanted.energy {
             v.set_real(Var::energy, p.energy(&self.x));
         }
@@ -374,7 +376,7 @@ impl Plant {
             v.set_real(Var::alpha1, dx[2]);
             v.set_real(Var::alpha2, dx[3]);
         }
-        Ok(wanted.energy && wanted.measured && wanted.accelerations)
+        Ok(wanted.motor && wanted.energy && wanted.measured && wanted.accelerations)
     }
 
     /// The calculated parameters A_i_j, B_i for the current parameters.
@@ -480,6 +482,8 @@ impl Plant {
 /// The outputs that cost more than a copy, each computed only when read.
 #[derive(Clone, Copy)]
 struct Costly {
+    /// current, tau1, u_applied: the amplifier limit and a division.
+    motor: bool,
     energy: bool,
     /// theta1_meas, theta2_meas: noise and quantization.
     measured: bool,
@@ -489,6 +493,7 @@ struct Costly {
 
 impl Costly {
     const ALL: Costly = Costly {
+        motor: true,
         energy: true,
         measured: true,
         accelerations: true,
@@ -496,18 +501,23 @@ impl Costly {
 
     /// Those among the value references `vrs`.
     fn among(vrs: &[u32]) -> Costly {
+        const CURRENT: u32 = Var::current as u32;
+        const TAU1: u32 = Var::tau1 as u32;
+        const U_APPLIED: u32 = Var::u_applied as u32;
         const ENERGY: u32 = Var::energy as u32;
         const THETA1_MEAS: u32 = Var::theta1_meas as u32;
         const THETA2_MEAS: u32 = Var::theta2_meas as u32;
         const ALPHA1: u32 = Var::alpha1 as u32;
         const ALPHA2: u32 = Var::alpha2 as u32;
         let mut costly = Costly {
+            motor: false,
             energy: false,
             measured: false,
             accelerations: false,
         };
         for &vr in vrs {
             match vr {
+                CURRENT | TAU1 | U_APPLIED => costly.motor = true,
                 ENERGY => costly.energy = true,
                 THETA1_MEAS | THETA2_MEAS => costly.measured = true,
                 ALPHA1 | ALPHA2 => costly.accelerations = true,
