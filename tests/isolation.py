@@ -48,15 +48,15 @@ def in_child(function, *args, env=None, timeout=120):
     child = ctx.Process(target=_child_main, args=(function, args, dict(env or {}), send))
     child.start()
     send.close()
-    try:
-        kind, value = receive.recv() if receive.poll(timeout) else ("error", f"no report within {timeout} s")
-    except EOFError:  # the child died before reporting
-        kind, value = "error", "no report"
-    child.join(timeout)
-    if child.is_alive():
+    if not receive.poll(timeout):  # neither a report nor an exit: a hang, killed now
         child.kill()
         child.join()
         raise AssertionError(f"child process timed out after {timeout} s")
+    try:
+        kind, value = receive.recv()
+    except EOFError:  # the child died before reporting
+        kind, value = "error", "no report"
+    child.join(timeout)  # a report is followed by os._exit at once
     if child.exitcode != 0 or kind != "ok":
         how = f"crashed (signal {-child.exitcode})" if child.exitcode < 0 else "failed"
         raise AssertionError(f"child process {how}:\n{value}")

@@ -1,7 +1,9 @@
-"""The test kit's child processes (tests/isolation.py): a crash or an exception in the child
-fails the calling test with the signal or the child's traceback, and never takes pytest down."""
+"""The test kit's child processes (tests/isolation.py): a crash, an exception or a hang in the
+child fails the calling test with the signal, the child's traceback or the timeout, and never
+takes pytest down."""
 
 import os
+import time
 
 import pytest
 
@@ -14,6 +16,10 @@ def crash():
 
 def fail():
     raise ValueError("the child's own message")
+
+
+def hang():
+    time.sleep(600)
 
 
 def environment(name):
@@ -33,3 +39,12 @@ def test_an_exception_in_the_child_fails_the_test_with_its_traceback():
 def test_the_child_gets_the_environment_and_returns_its_result():
     assert in_child(environment, "RIP_ISOLATION_PROBE", env={"RIP_ISOLATION_PROBE": "set"}) == "set"
     assert "RIP_ISOLATION_PROBE" not in os.environ
+
+
+def test_a_hang_in_the_child_fails_the_test_at_its_timeout():
+    timeout = 5
+    started = time.monotonic()
+    with pytest.raises(AssertionError, match=f"timed out after {timeout} s"):
+        in_child(hang, timeout=timeout)
+    # killed when the timeout is up, not after a second wait as long
+    assert time.monotonic() - started < 2 * timeout
