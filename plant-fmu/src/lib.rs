@@ -338,15 +338,7 @@ impl Plant {
     /// starts. Says whether all of them are now current.
     fn update(&mut self, v: &mut Values, wanted: Costly) -> Result<bool, String> {
         if !self.initialized {
-            // Before the run starts, outputs show the initial state for the current parameters.
-            self.params = params(v);
-            self.params.validate().map_err(|e| e.to_string())?;
-            self.x = initial_state(v);
-            self.linear_model = v
-                .boolean(Var::linear)
-                .then(|| self.params.linearize_upright());
-            self.realism = Realism::from_values(v)?;
-            self.write_linearization(v);
+            self.show_start(v)?;
         }
         let wanted = if self.initialized {
             wanted
@@ -377,6 +369,21 @@ impl Plant {
             v.set_real(Var::alpha2, dx[3]);
         }
         Ok(wanted.motor && wanted.energy && wanted.measured && wanted.accelerations)
+    }
+
+    /// Before the run starts, the outputs show the initial state for the current
+    /// parameters. Out of line: a step never comes here.
+    #[cold]
+    fn show_start(&mut self, v: &mut Values) -> Result<(), String> {
+        self.params = params(v);
+        self.params.validate().map_err(|e| e.to_string())?;
+        self.x = initial_state(v);
+        self.linear_model = v
+            .boolean(Var::linear)
+            .then(|| self.params.linearize_upright());
+        self.realism = Realism::from_values(v)?;
+        self.write_linearization(v);
+        Ok(())
     }
 
     /// The calculated parameters A_i_j, B_i for the current parameters.
