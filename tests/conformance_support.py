@@ -1,7 +1,7 @@
 """Shared helpers for test_model_exchange.py, test_directional_derivatives.py and
 test_conformance_matrix.py.
 
-- the FMUs, extracted once per content hash (children of the subprocess runner reuse them);
+- the FMUs, extracted once per content hash (the child processes of the batches reuse them);
 - an independent numpy implementation of the plant physics (docs/model.md sections 3-4), written
   from docs/model.md only;
 - a raw ctypes host (`RawLibrary`, `Instance`) with explicit prototypes of every fmi2
@@ -10,8 +10,8 @@ test_conformance_matrix.py.
 - the FMI 2.0 tables of allowed calls (Model Exchange section 3.2.3, Co-Simulation 4.2.4);
 - `drive()` to bring an instance into a named state, `craft_machine_state()` to reach the
   states that have no legal path from a host (see its docstring);
-- `run_child()`: runs a batch of cases in a fresh Python process that reports progress per
-  case, so that a crash fails the test and names the last case reached.
+- `run_child()`: runs a batch of cases in a child process (`isolation.in_child`) that reports
+  each case it reaches, so that a crash fails the test and names the last case reached.
 """
 
 from __future__ import annotations
@@ -19,12 +19,9 @@ from __future__ import annotations
 import ctypes
 import hashlib
 import importlib
-import json
 import math
 import os
 import struct
-import subprocess
-import sys
 import tempfile
 import time
 import traceback
@@ -36,6 +33,7 @@ from pathlib import Path
 
 import numpy as np
 
+import isolation
 import reference
 
 TESTS_DIR = Path(__file__).resolve().parent
@@ -66,7 +64,7 @@ def unzipped(which: str) -> Path:
     """The FMU `which` ("plant" or "controller") extracted to a directory named by its hash.
 
     Extraction goes to a temporary directory that is renamed into place, so concurrent
-    processes (the subprocess batches) never see a half-extracted FMU.
+    processes (the batches' children) never see a half-extracted FMU.
     """
     fmu = FMU_FILES[which]
     if not fmu.is_file():
@@ -656,15 +654,12 @@ INTERFACES = {
 
 # --- running batches of cases in a child process ----------------------------------------------
 
-PROGRESS = "@@case "
-RESULT = "@@result "
-
 
 class Batch:
     """Used in a child: announces each case before running it, collects failures.
 
     A failure inside one case is recorded and the batch goes on; a crash of the process
-    leaves the last announced case in the parent's view of stdout.
+    leaves the last announced case in the parent's view (isolation.reached).
     """
 
     def __init__(self):
@@ -674,8 +669,7 @@ class Batch:
 
     def case(self, name, body, *args):
         self.count += 1
-        sys.stdout.write(f"{PROGRESS}{name}\n")
-        sys.stdout.flush()
+        isolation.reached(name)
         try:
             body(*args)
         except Exception as e:  # noqa: BLE001 - collect everything, the parent reports
@@ -688,66 +682,27 @@ class Batch:
         if not condition:
             self.failures.append(f"{name}: {detail}")
 
-    def finish(self):
-        summary = {"failures": self.failures, "count": self.count, "info": self.info}
-        sys.stdout.write(RESULT + json.dumps(summary) + "\n")
-        sys.stdout.flush()
+    def summary(self):
+        return {"failures": self.failures, "count": self.count, "info": self.info}
 
 
-def _child_main():
-    module, function, kwargs = sys.argv[1], sys.argv[2], json.loads(sys.argv[3])
+def _run_batch(module, function, kwargs):
+    """In the child: `module.function(batch, **kwargs)`, and the batch's summary."""
     batch = Batch()
-    try:
-        getattr(importlib.import_module(module), function)(batch, **kwargs)
-    except BaseException:  # noqa: BLE001 - the batch itself broke
-        traceback.print_exc()
-        sys.stderr.flush()
-        os._exit(1)
-    batch.finish()
-    os._exit(0)
+    getattr(importlib.import_module(module), function)(batch, **kwargs)
+    return batch.summary()
 
 
 def run_child(module: str, function: str, timeout: float = 120.0, **kwargs) -> dict:
-    """Runs `module.function(batch, **kwargs)` in a fresh interpreter; returns its result.
+    """Runs `module.function(batch, **kwargs)` in a child process (isolation.in_child);
+    returns the batch's summary with the wall seconds it took.
 
     Raises AssertionError naming the last case reached if the child crashed, hung or
     did not finish its batch.
     """
-    code = (
-        f"import sys; sys.path.insert(0, {str(TESTS_DIR)!r}); "
-        "import conformance_support; conformance_support._child_main()"
-    )
     started = time.monotonic()
-    try:
-        proc = subprocess.run(
-            [sys.executable, "-c", code, module, function, json.dumps(kwargs)],
-            capture_output=True,
-            text=True,
-            timeout=timeout,
-            cwd=str(TESTS_DIR),
-        )
-        stdout, stderr, returncode = proc.stdout, proc.stderr, proc.returncode
-    except subprocess.TimeoutExpired as e:
-        stdout = e.stdout.decode() if isinstance(e.stdout, bytes) else (e.stdout or "")
-        stderr = e.stderr.decode() if isinstance(e.stderr, bytes) else (e.stderr or "")
-        returncode = "timeout"
-    cases = [line[len(PROGRESS) :] for line in stdout.splitlines() if line.startswith(PROGRESS)]
-    results = [line[len(RESULT) :] for line in stdout.splitlines() if line.startswith(RESULT)]
-    if returncode != 0 or not results:
-        if returncode == "timeout":
-            how = f"timed out after {timeout} s"
-        elif isinstance(returncode, int) and returncode < 0:
-            how = f"crashed (signal {-returncode})"
-        else:
-            how = f"failed (exit code {returncode})"
-        last = cases[-1] if cases else "(before the first case)"
-        raise AssertionError(
-            f"child {module}.{function} {how} after {len(cases)} cases; last case reached: {last}\n"
-            f"stderr:\n{stderr[-4000:]}"
-        )
-    result = json.loads(results[-1])
+    result = isolation.in_child(_run_batch, module, function, kwargs, timeout=timeout)
     result["seconds"] = time.monotonic() - started
-    result["cases_announced"] = len(cases)
     return result
 
 

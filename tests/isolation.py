@@ -1,6 +1,7 @@
 """Test code in a child process: a crash in an FMU (a segfault, an abort, a panic across the C
 boundary) then fails the test that caused it, with the signal or the child's traceback, instead
-of killing pytest.
+of killing pytest. Code that runs many cases in one child calls `reached(case)` before each: a
+crash or a hang then names the last case reached.
 
 Every child is a fork of one forkserver that has imported the heavy modules once: a fresh
 process, as with spawn, without paying the imports each time. What runs there is a module-level
@@ -10,12 +11,15 @@ conftest), with picklable arguments and result.
 
 import multiprocessing
 import os
+import time
 import traceback
 
 # What the forkserver imports once, before it forks the children.
 PRELOAD = ["numpy", "pytest", "fmpy.fmi2", "fmi_raw"]
 
 _context = None
+# In a child: where reached() reports (the parent's pipe).
+_report = None
 
 
 def _forkserver():
@@ -26,7 +30,15 @@ def _forkserver():
     return _context
 
 
+def reached(case):
+    """In a child of in_child: `case` is about to run (the parent names it if the child dies)."""
+    if _report is not None:
+        _report.send(("case", case))
+
+
 def _child_main(function, args, env, report):
+    global _report
+    _report = report
     os.environ.update(env)
     try:
         result = function(*args)
@@ -42,22 +54,33 @@ def _child_main(function, args, env, report):
 def in_child(function, *args, env=None, timeout=120):
     """`function(*args)` in a fresh child process, with the environment variables `env` set
     there; its result. An exception in the child, a crash or a hang fails the calling test with
-    the child's traceback, the signal or the timeout."""
+    the child's traceback, the signal or the timeout, and the last case the child reached."""
     ctx = _forkserver()
     receive, send = ctx.Pipe(duplex=False)
     child = ctx.Process(target=_child_main, args=(function, args, dict(env or {}), send))
     child.start()
     send.close()
-    if not receive.poll(timeout):  # neither a report nor an exit: a hang, killed now
-        child.kill()
-        child.join()
-        raise AssertionError(f"child process timed out after {timeout} s")
-    try:
-        kind, value = receive.recv()
-    except EOFError:  # the child died before reporting
-        kind, value = "error", "no report"
+    deadline = time.monotonic() + timeout
+    cases, last = 0, None
+    while True:
+        if not receive.poll(max(0.0, deadline - time.monotonic())):
+            # neither a report nor an exit in time: a hang, killed now
+            child.kill()
+            child.join()
+            raise AssertionError(f"child process timed out after {timeout} s{_where(cases, last)}")
+        try:
+            kind, value = receive.recv()
+        except EOFError:  # the child died before reporting
+            kind, value = "error", "no report"
+        if kind != "case":
+            break
+        cases, last = cases + 1, value
     child.join(timeout)  # a report is followed by os._exit at once
     if child.exitcode != 0 or kind != "ok":
         how = f"crashed (signal {-child.exitcode})" if child.exitcode < 0 else "failed"
-        raise AssertionError(f"child process {how}:\n{value}")
+        raise AssertionError(f"child process {how}{_where(cases, last)}:\n{value}")
     return value
+
+
+def _where(cases, last):
+    return f" after {cases} cases; last case reached: {last}" if cases else ""

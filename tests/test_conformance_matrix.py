@@ -1,9 +1,9 @@
 """The robustness matrix of both FMUs' FMI 2.0 interfaces.
 
-Every batch runs in a fresh Python process (conformance_support.run_child): the child
-announces each case on stdout before running it, so a crash (segfault, abort) fails
-the test and the message names the last case reached; failures of single cases are
-collected and reported together.
+Every batch runs in a child process (conformance_support.run_child, on isolation.in_child):
+the child announces each case before running it, so a crash (segfault, abort) fails the
+test and the message names the last case reached; failures of single cases are collected
+and reported together.
 
 Interfaces: the plant as Co-Simulation (plant-CS) and as Model Exchange (plant-ME), the
 controller as Co-Simulation (controller-CS). States (conformance_support.drive):
@@ -34,12 +34,12 @@ import os
 import random
 import signal
 import struct
-import sys
 from ctypes import byref, c_char_p, c_double, c_int, c_size_t, c_void_p
 
 import pytest
 
 import conformance_support as cs
+import isolation
 from conformance_support import (
     CO_SIMULATION,
     DISCARD,
@@ -861,8 +861,7 @@ def check_deserialize_fuzz(which, fmu_type, batch):
     cases = bad_buffers(valid, other_model)
     accepted = []
     for name, data in cases:
-        sys.stdout.write(f"{cs.PROGRESS}{which}/{fmu_type}/{name}\n")
-        sys.stdout.flush()
+        isolation.reached(f"{which}/{fmu_type}/{name}")
         # into a new FMU state: nothing may be created
         inst.log.clear()
         status, new = inst.deserialize(data)
@@ -880,8 +879,7 @@ def check_deserialize_fuzz(which, fmu_type, batch):
     batch.check(f"{which}/{fmu_type}: {len(cases)} bad buffers refused", not accepted, "\n  ".join(accepted[:30]))
     odd_answers = set()
     for name, data in odd_but_well_formed(valid):
-        sys.stdout.write(f"{cs.PROGRESS}{which}/{fmu_type}/{name}\n")
-        sys.stdout.flush()
+        isolation.reached(f"{which}/{fmu_type}/{name}")
         status, new = inst.deserialize(data)
         odd_answers.add(cs.STATUS_NAMES[status] if 0 <= status < len(cs.STATUS_NAMES) else str(status))
         batch.check(f"{name}: status is OK or Error", status in (OK, ERROR), str(status))

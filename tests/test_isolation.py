@@ -1,16 +1,22 @@
 """The test kit's child processes (tests/isolation.py): a crash, an exception or a hang in the
-child fails the calling test with the signal, the child's traceback or the timeout, and never
-takes pytest down."""
+child fails the calling test with the signal, the child's traceback or the timeout, and the
+last case the child reached; it never takes pytest down."""
 
 import os
 import time
 
 import pytest
 
-from isolation import in_child
+from isolation import in_child, reached
 
 
 def crash():
+    os.abort()
+
+
+def crash_in_the_second_case():
+    reached("first")
+    reached("second")
     os.abort()
 
 
@@ -29,6 +35,11 @@ def environment(name):
 def test_a_crash_in_the_child_fails_the_test_with_its_signal():
     with pytest.raises(AssertionError, match=r"crashed \(signal 6\)"):
         in_child(crash)
+
+
+def test_a_crash_names_the_last_case_the_child_reached():
+    with pytest.raises(AssertionError, match=r"crashed \(signal 6\) after 2 cases; last case reached: second"):
+        in_child(crash_in_the_second_case)
 
 
 def test_an_exception_in_the_child_fails_the_test_with_its_traceback():
