@@ -53,6 +53,7 @@ pub enum Interface {
 }
 
 impl MachineState {
+    /// Every state, in the order of their bits.
     pub const ALL: [MachineState; 8] = [
         MachineState::Instantiated,
         MachineState::InitializationMode,

@@ -78,11 +78,11 @@ impl Model for Panicking {
     }
 }
 
-/// The first case, if any, in which the compact checks every get and set makes
-/// first disagree with the table's own (`settable` and `check_value`): each
-/// variable of `M`, in each machine state, with values at and beyond its range
-/// and the non-finite ones. Enumerations may only be sent to the table: their
-/// items are looked up there.
+/// The first case, if any, in which the compact check a set makes first
+/// disagrees with the table's own (`settable` and `check_value`): each variable
+/// of `M`, in each machine state, with values at and beyond its range and the
+/// non-finite ones. Enumerations may only be sent to the table: their items are
+/// looked up there.
 pub fn fast_checks_disagree<M: Model>(model: &M) -> Option<String> {
     let table = Access::table(M::INFO.variables);
     for (vr, (v, access)) in M::INFO.variables.iter().zip(table.iter()).enumerate() {
@@ -108,16 +108,8 @@ pub fn fast_checks_disagree<M: Model>(model: &M) -> Option<String> {
 fn probes(v: &Variable) -> Vec<Value> {
     match v.kind {
         Kind::Real { min, max, .. } => {
-            let mut x = vec![
-                0.0,
-                1.0,
-                -1.0,
-                1e300,
-                -1e300,
-                f64::INFINITY,
-                f64::NEG_INFINITY,
-            ];
-            x.push(f64::NAN);
+            let mut x = vec![0.0, 1.0, -1.0, 1e300, -1e300];
+            x.extend([f64::INFINITY, f64::NEG_INFINITY, f64::NAN]);
             for bound in [min, max].into_iter().flatten() {
                 x.extend([bound, bound.next_down(), bound.next_up()]);
             }

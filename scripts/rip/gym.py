@@ -217,18 +217,17 @@ class _Plants:
         raw, log = self.native.step(u_bytes, [int(i) for i in restart], None if rows is None else rows.tobytes())
         obs, reward, terminated, state = self.kernel(raw, self.previous.tobytes(), u_bytes, *self.task_arguments)
         raw = np.frombuffer(raw).reshape(self.n, -1)
-        obs = np.frombuffer(obs).reshape(self.n, 4).copy() if len(restart) else np.frombuffer(obs).reshape(self.n, 4)
+        obs, reward = np.frombuffer(obs).reshape(self.n, 4), np.frombuffer(reward)
+        terminated = np.frombuffer(terminated, dtype=bool)
         self.previous = raw[:, :2].copy()
         self.elapsed += 1
-        terminated = np.frombuffer(terminated, dtype=bool)
-        if len(restart):
+        if len(restart):  # (the kernel's bytes are read-only)
+            obs, reward, terminated = obs.copy(), reward.copy(), terminated.copy()
             obs[restart] = self.started(restart, rows, raw[restart])
-            reward, terminated = np.frombuffer(reward).copy(), terminated.copy()
             reward[restart], terminated[restart] = 0.0, False
         truncated = self.elapsed >= self.max_steps
         truncated &= ~terminated
-        return (obs, np.frombuffer(reward), terminated, truncated,
-                np.frombuffer(state).reshape(self.n, 4), raw[:, 6].copy(), log)
+        return obs, reward, terminated, truncated, np.frombuffer(state).reshape(self.n, 4), raw[:, 6].copy(), log
 
     def step_one(self, action):
         task, q = self.task, self.task.q
