@@ -12,6 +12,7 @@ paper's experiment, the tracking loop and each FMU alone run with both: bit for 
 import io
 import platform
 import re
+import shutil
 import subprocess
 import zipfile
 
@@ -109,13 +110,20 @@ def test_every_packed_library_loads_on_glibc_2_17():
 
 
 def test_the_check_finds_what_the_native_build_needs_beyond_2_17():
-    """The native build links against this machine's glibc; from 2.34 on it requires (at
-    least) pthread_key_create@GLIBC_2.34 (libpthread merged into libc), which the check names."""
-    host = tuple(int(p) for p in platform.libc_ver()[1].split("."))
-    if host < (2, 34):
-        pytest.skip(f"this machine's glibc is {platform.libc_ver()[1]}: the native build may meet the floor")
-    problems = beyond_the_floor((NATIVE / "libstate_feedback_controller_fmu.so").read_bytes())
-    assert "pthread_key_create@GLIBC_2.34 from libc.so.6" in problems, problems
+    """The native build links against this machine's glibc, whose newer symbol versions (libm's
+    from 2.29 on, libc's from 2.34 on) a glibc 2.17 system lacks: the check names exactly those
+    that binutils' readelf lists beyond 2.17."""
+    if shutil.which("readelf") is None:
+        pytest.skip("binutils' readelf is not installed")
+    library = NATIVE / "libstate_feedback_controller_fmu.so"
+    listing = subprocess.run(["readelf", "-W", "--dyn-syms", str(library)], capture_output=True, text=True,
+                             check=True).stdout
+    expected = {f"{m[1]}@{m[2]}" for m in re.finditer(r" UND (\S+)@(GLIBC_(\d+(?:\.\d+)*))", listing)
+                if tuple(int(p) for p in m[3].split(".")) > FLOOR["GLIBC"]}
+    if not expected:
+        pytest.skip(f"this machine's glibc is {platform.libc_ver()[1]}: the native build meets the floor")
+    found = {p.split(" from ")[0] for p in beyond_the_floor(library.read_bytes()) if "@GLIBC_" in p}
+    assert found == expected
 
 
 @pytest.fixture(scope="module")
