@@ -110,9 +110,9 @@ def test_every_packed_library_loads_on_glibc_2_17():
 
 
 def test_the_check_finds_what_the_native_build_needs_beyond_2_17():
-    """The native build links against this machine's glibc, whose newer symbol versions (libm's
-    from 2.29 on, libc's from 2.34 on) a glibc 2.17 system lacks: the check names exactly those
-    that binutils' readelf lists beyond 2.17."""
+    """The native build links against this machine's glibc, whose newer symbol versions (of libm
+    and of libc) a glibc 2.17 system lacks: the check names exactly those that binutils' readelf
+    lists beyond 2.17."""
     if shutil.which("readelf") is None:
         pytest.skip("binutils' readelf is not installed")
     library = NATIVE / "libstate_feedback_controller_fmu.so"
