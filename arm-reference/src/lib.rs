@@ -271,13 +271,7 @@ mod tests {
         }
     }
 
-    model_description::table_tests!(INFO, include_str!("../../docs/reference.md"));
-
-    #[test]
-    fn the_fast_checks_of_gets_and_sets_agree_with_the_table() {
-        let model = ArmReference::new(&Values::start(VARIABLES));
-        assert_eq!(fmu_core::testing::fast_checks_disagree(&model), None);
-    }
+    fmu_core::model_table_tests!(ArmReference, include_str!("../../docs/reference.md"));
 
     #[test]
     fn square_alternates_each_half_period_after_the_start() {

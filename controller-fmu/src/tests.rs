@@ -3,13 +3,7 @@
 
 use super::*;
 
-model_description::table_tests!(INFO, include_str!("../../docs/reference.md"));
-
-#[test]
-fn the_fast_checks_of_gets_and_sets_agree_with_the_table() {
-    let model = Controller::new(&Values::start(VARIABLES));
-    assert_eq!(fmu_core::testing::fast_checks_disagree(&model), None);
-}
+fmu_core::model_table_tests!(Controller, include_str!("../../docs/reference.md"));
 
 #[test]
 fn default_design_is_the_papers_dlqr_q3() {

@@ -1,6 +1,6 @@
 //! Test support shared by the front ends' and the models' tests (never called
-//! across the C ABI): [`Panicking`], a model that panics on purpose, and
-//! [`fast_checks_disagree`].
+//! across the C ABI): [`Panicking`], a model that panics on purpose,
+//! [`fast_checks_disagree`] and the tests of a model's table, [`model_table_tests!`].
 
 use std::sync::OnceLock;
 
@@ -76,6 +76,24 @@ impl Model for Panicking {
         self.steps = steps;
         Ok(())
     }
+}
+
+/// The unit tests every model's variable table owes, for the model type
+/// `$model` and the text of docs/reference.md: the table obeys the FMI rules,
+/// the reference shows it as it is, and the compact checks of gets and sets
+/// agree with it ([`fast_checks_disagree`], on the model as it starts).
+#[macro_export]
+macro_rules! model_table_tests {
+    ($model:ty, $reference:expr) => {
+        $crate::model_description::table_tests!(<$model as $crate::Model>::INFO, $reference);
+
+        #[test]
+        fn the_fast_checks_of_gets_and_sets_agree_with_the_table() {
+            let info = <$model as $crate::Model>::INFO;
+            let model = <$model as $crate::Model>::new(&$crate::Values::start(info.variables));
+            assert_eq!($crate::testing::fast_checks_disagree(&model), None);
+        }
+    };
 }
 
 /// The first case, if any, in which the compact check a set makes first

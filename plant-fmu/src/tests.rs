@@ -3,13 +3,7 @@
 
 use super::*;
 
-model_description::table_tests!(INFO, include_str!("../../docs/reference.md"));
-
-#[test]
-fn the_fast_checks_of_gets_and_sets_agree_with_the_table() {
-    let model = Plant::new(&Values::start(VARIABLES));
-    assert_eq!(fmu_core::testing::fast_checks_disagree(&model), None);
-}
+fmu_core::model_table_tests!(Plant, include_str!("../../docs/reference.md"));
 
 #[test]
 fn start_values_are_the_papers() {
