@@ -419,11 +419,16 @@ fn cbindgen_header(package: &str) -> String {
         )),
         ..Default::default()
     };
+    c_header(config, &expanded)
+}
+
+/// The C header cbindgen writes with `config` for the Rust source `src`.
+fn c_header(config: cbindgen::Config, src: &Path) -> String {
     let bindings = cbindgen::Builder::new()
         .with_config(config)
-        .with_src(&expanded)
+        .with_src(src)
         .generate()
-        .unwrap_or_else(|e| panic!("cbindgen failed on {}: {e}", expanded.display()));
+        .unwrap_or_else(|e| panic!("cbindgen failed on {}: {e}", src.display()));
     let mut header = Vec::new();
     bindings.write(&mut header);
     String::from_utf8(header).expect("UTF-8 header")
@@ -585,17 +590,9 @@ fn ffi_types_header() -> String {
         include_guard: Some("RS_FFI_TYPES_H".into()),
         ..Default::default()
     };
-    let ffi = workspace_root().join("fmi2-export/src/ffi.rs");
-    let bindings = cbindgen::Builder::new()
-        .with_config(config)
-        .with_src(&ffi)
-        .generate()
-        .unwrap_or_else(|e| panic!("cbindgen failed on {}: {e}", ffi.display()));
-    let mut header = Vec::new();
-    bindings.write(&mut header);
+    let mut header = c_header(config, &workspace_root().join("fmi2-export/src/ffi.rs"));
     // cbindgen leaves `Option<alias of an extern fn>` unresolved: Rust guarantees that
     // this Option is a nullable function pointer, i.e. the alias itself.
-    let mut header = String::from_utf8(header).expect("UTF-8 header");
     while let Some(start) = header.find("rs_Option<") {
         let end = start + header[start..].find('>').expect("closing >");
         header = format!(
