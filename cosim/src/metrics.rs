@@ -54,15 +54,33 @@ pub struct Signals<'a> {
 }
 
 /// Piecewise cubic y(t) through (t_k, y_k) with slopes dy_k, over the signals'
-/// own slices: nothing is allocated, each piece is formed when a query reaches
-/// it. A scan skips a piece by its control polygon (the cubic lies in the hull
-/// of its Bernstein coefficients), widened by the rounding of the exact bounds;
-/// only a piece the hull cannot rule out gets its turning points, so a scan
-/// gives what a scan of the exact bounds of every piece gives.
+/// own slices: each piece is formed when a query reaches it. A scan skips a
+/// piece by its control polygon (the cubic lies in the hull of its Bernstein
+/// coefficients), widened by the rounding of the exact bounds; only a piece the
+/// hull cannot rule out gets its turning points, so a scan gives what a scan of
+/// the exact bounds of every piece gives. The hulls of [`BLOCK`] pieces in a
+/// row are joined once, so that a scan passes over a block its joined hull
+/// rules out (every hull in it then does) in one test.
 struct Hermite<'a> {
     t: &'a [f64],
     y: &'a [f64],
     dy: &'a [f64],
+    /// The joined hull of each block of pieces; None if a piece has none.
+    blocks: Vec<Option<(f64, f64)>>,
+}
+
+/// Pieces per block of a [`Hermite`]'s joined hulls.
+const BLOCK: usize = 64;
+
+/// Whether a piece (or a block) whose hull is `hull` may reach a value above
+/// `level` in magnitude (false only where the hull rules it out).
+fn may_exceed(hull: Option<(f64, f64)>, level: f64) -> bool {
+    hull.is_none_or(|(lo, hi)| level.is_nan() || lo.abs().max(hi.abs()) > level)
+}
+
+/// Whether a piece (or a block) whose hull is `hull` may take one of the `levels`.
+fn may_cross(hull: Option<(f64, f64)>, levels: &[f64]) -> bool {
+    hull.is_none_or(|(lo, hi)| levels.iter().any(|&l| lo <= l && l <= hi))
 }
 
 /// Piece k of a [`Hermite`]: its width, its cubic in s = (t - t_k) / h on
@@ -101,7 +119,50 @@ fn right_of(t: &[f64], x: f64) -> usize {
 
 impl<'a> Hermite<'a> {
     fn new(t: &'a [f64], y: &'a [f64], dy: &'a [f64]) -> Hermite<'a> {
-        Hermite { t, y, dy }
+        let mut h = Hermite {
+            t,
+            y,
+            dy,
+            blocks: Vec::new(),
+        };
+        h.blocks = (0..h.len())
+            .step_by(BLOCK)
+            .map(|start| h.joined_hull(start..(start + BLOCK).min(h.len())))
+            .collect();
+        h
+    }
+
+    /// An interval that holds the [`Hermite::hull`] of every piece in `pieces`:
+    /// the hull of all their Bernstein coefficients, widened once by the margin
+    /// of its own size (at least each piece's margin, as it is at least as large);
+    /// None if a coefficient is not finite.
+    fn joined_hull(&self, pieces: std::ops::Range<usize>) -> Option<(f64, f64)> {
+        let (mut lo, mut hi) = (f64::INFINITY, f64::NEG_INFINITY);
+        let mut sum = 0.0;
+        for k in pieces {
+            let third = (self.t[k + 1] - self.t[k]) * (1.0 / 3.0);
+            let (y0, y1) = (self.y[k], self.y[k + 1]);
+            let (b1, b2) = (y0 + self.dy[k] * third, y1 - self.dy[k + 1] * third);
+            sum += y0 + y1 + b1 + b2;
+            lo = lo.min(y0.min(y1).min(b1.min(b2)));
+            hi = hi.max(y0.max(y1).max(b1.max(b2)));
+        }
+        // min and max pass over NaN: the sum does not (and an overflow only prunes less)
+        if !sum.is_finite() {
+            return None;
+        }
+        let margin = 1e-9 * lo.abs().max(hi.abs()) + f64::MIN_POSITIVE;
+        Some((lo - margin, hi + margin))
+    }
+
+    /// Where a forward scan at piece k goes on: past the block k starts if
+    /// `ruled_out` holds for its joined hull, else k itself.
+    fn past_block(&self, k: usize, ruled_out: impl Fn(Option<(f64, f64)>) -> bool) -> usize {
+        if k.is_multiple_of(BLOCK) && ruled_out(self.blocks[k / BLOCK]) {
+            k + BLOCK
+        } else {
+            k
+        }
     }
 
     /// The number of pieces.
@@ -156,17 +217,14 @@ impl<'a> Hermite<'a> {
         Some((lo - margin, hi + margin))
     }
 
-    /// Whether piece k may reach a value above `level` in magnitude (false
-    /// only where its hull rules it out).
+    /// Whether piece k may reach a value above `level` in magnitude.
     fn may_exceed(&self, k: usize, level: f64) -> bool {
-        self.hull(k)
-            .is_none_or(|(lo, hi)| level.is_nan() || lo.abs().max(hi.abs()) > level)
+        may_exceed(self.hull(k), level)
     }
 
     /// Whether piece k may take one of the `levels`.
     fn may_cross(&self, k: usize, levels: &[f64]) -> bool {
-        self.hull(k)
-            .is_none_or(|(lo, hi)| levels.iter().any(|&l| lo <= l && l <= hi))
+        may_cross(self.hull(k), levels)
     }
 
     fn at(&self, tq: f64) -> f64 {
@@ -233,31 +291,42 @@ impl<'a> Hermite<'a> {
     }
 
     fn first_crossing(&self, levels: &[f64], after: f64) -> f64 {
-        let k0 = if after.is_finite() {
+        let mut k = if after.is_finite() {
             right_of(self.t, after).saturating_sub(1)
         } else {
             0
         };
-        for k in k0..self.len() {
-            if !self.may_cross(k, levels) {
+        while k < self.len() {
+            let next = self.past_block(k, |hull| !may_cross(hull, levels));
+            if next != k {
+                k = next;
                 continue;
             }
-            let piece = self.piece(k);
-            let (lo, hi, _) = piece.bounds();
-            if !levels.iter().any(|&l| lo <= l && hi >= l) {
-                continue;
-            }
-            let first = levels
-                .iter()
-                .flat_map(|&l| Self::roots_in(&piece, l))
-                .map(|s| self.t[k] + s * piece.h)
-                .filter(|&x| x > after)
-                .fold(f64::INFINITY, f64::min);
-            if first.is_finite() {
+            if self.may_cross(k, levels)
+                && let Some(first) = self.crossing_in(k, levels, after)
+            {
                 return first;
             }
+            k += 1;
         }
         f64::NAN
+    }
+
+    /// The first time after `after` in piece k at which y takes one of the
+    /// `levels`, from the piece's exact bounds and roots.
+    fn crossing_in(&self, k: usize, levels: &[f64], after: f64) -> Option<f64> {
+        let piece = self.piece(k);
+        let (lo, hi, _) = piece.bounds();
+        if !levels.iter().any(|&l| lo <= l && hi >= l) {
+            return None;
+        }
+        let first = levels
+            .iter()
+            .flat_map(|&l| Self::roots_in(&piece, l))
+            .map(|s| self.t[k] + s * piece.h)
+            .filter(|&x| x > after)
+            .fold(f64::INFINITY, f64::min);
+        first.is_finite().then_some(first)
     }
 
     fn first_abs_crossing(&self, level: f64) -> f64 {
@@ -273,13 +342,20 @@ impl<'a> Hermite<'a> {
             // the first largest, as numpy.argmax: a later piece counts only if larger
             let mut k = k0 + 1;
             let mut largest = self.piece(k).bounds().2;
-            for j in k0 + 2..n {
+            let mut j = k0 + 2;
+            while j < n {
+                let next = self.past_block(j, |hull| !may_exceed(hull, largest));
+                if next != j {
+                    j = next;
+                    continue;
+                }
                 if self.may_exceed(j, largest) {
                     let m = self.piece(j).bounds().2;
                     if m > largest {
                         (k, largest) = (j, m);
                     }
                 }
+                j += 1;
             }
             if largest > best {
                 (best, best_t) = self.argmax_in(k);
@@ -315,12 +391,23 @@ impl<'a> Hermite<'a> {
         (eval(c, best_s).abs(), self.t[k] + best_s * piece.h)
     }
 
+    /// The last piece whose |y| exceeds `level`.
+    fn last_exceeding(&self, level: f64) -> Option<usize> {
+        // Blocks from the last on: pieces [start, end) of block b are left.
+        (0..self.blocks.len()).rev().find_map(|b| {
+            if !may_exceed(self.blocks[b], level) {
+                return None;
+            }
+            let (start, end) = (b * BLOCK, ((b + 1) * BLOCK).min(self.len()));
+            (start..end)
+                .rev()
+                .find(|&k| self.may_exceed(k, level) && self.piece(k).bounds().2 > level)
+        })
+    }
+
     /// The last time |y| leaves the band (0 if never outside, NaN if outside at the end).
     fn settling_time(&self, band: f64) -> f64 {
-        let Some(k) = (0..self.len())
-            .rev()
-            .find(|&k| self.may_exceed(k, band) && self.piece(k).bounds().2 > band)
-        else {
+        let Some(k) = self.last_exceeding(band) else {
             return 0.0;
         };
         let piece = self.piece(k);
@@ -488,18 +575,17 @@ mod tests {
     use super::*;
 
     /// A decaying oscillation with a wobble, sampled with its exact slope, on a
-    /// grid of `n` points; `tail_nan` makes the last points NaN (a run that blew up).
-    fn signal(n: usize, tail_nan: bool) -> (Vec<f64>, Vec<f64>, Vec<f64>) {
+    /// grid of `n` points; the points in `nan` are NaN (at the end: a run that
+    /// blew up; inside: a block of pieces without a hull).
+    fn signal(n: usize, nan: std::ops::Range<usize>) -> (Vec<f64>, Vec<f64>, Vec<f64>) {
         let t: Vec<f64> = (0..n).map(|k| k as f64 * 1e-3).collect();
         let f = |t: f64| 0.1 * (-t).exp() * (7.0 * t).cos() + 1e-3 * (90.0 * t).sin();
         let df = |t: f64| {
             0.1 * (-t).exp() * (-(7.0 * t).cos() - 7.0 * (7.0 * t).sin()) + 0.09 * (90.0 * t).cos()
         };
         let (mut y, mut dy): (Vec<f64>, Vec<f64>) = t.iter().map(|&t| (f(t), df(t))).unzip();
-        if tail_nan {
-            for k in n - 5..n {
-                (y[k], dy[k]) = (f64::NAN, f64::NAN);
-            }
+        for k in nan {
+            (y[k], dy[k]) = (f64::NAN, f64::NAN);
         }
         (t, y, dy)
     }
@@ -527,20 +613,7 @@ mod tests {
     fn exhaustive_first_crossing(h: &Hermite, levels: &[f64], after: f64) -> f64 {
         (0..h.len())
             .filter(|&k| h.t[k + 1] > after || !after.is_finite())
-            .find_map(|k| {
-                let piece = h.piece(k);
-                let (lo, hi, _) = piece.bounds();
-                if !levels.iter().any(|&l| lo <= l && hi >= l) {
-                    return None;
-                }
-                let first = levels
-                    .iter()
-                    .flat_map(|&l| Hermite::roots_in(&piece, l))
-                    .map(|s| h.t[k] + s * piece.h)
-                    .filter(|&x| x > after)
-                    .fold(f64::INFINITY, f64::min);
-                first.is_finite().then_some(first)
-            })
+            .find_map(|k| h.crossing_in(k, levels, after))
             .unwrap_or(f64::NAN)
     }
 
@@ -550,8 +623,8 @@ mod tests {
 
     #[test]
     fn the_scans_pruned_by_the_hull_equal_the_scans_of_every_piece() {
-        for tail_nan in [false, true] {
-            let (t, y, dy) = signal(4001, tail_nan);
+        for nan in [0..0, 3996..4001, 1000..1003] {
+            let (t, y, dy) = signal(4001, nan);
             let h = Hermite::new(&t, &y, &dy);
             for t_from in [0.0, 0.3137, 1.0, 2.5] {
                 let (a, b) = (
@@ -570,23 +643,25 @@ mod tests {
                     assert!(same(a, b), "{level} after {after}: {a} {b}");
                 }
                 let settled = (0..h.len()).rev().find(|&k| h.piece(k).bounds().2 > level);
-                let pruned = (0..h.len())
-                    .rev()
-                    .find(|&k| h.may_exceed(k, level) && h.piece(k).bounds().2 > level);
-                assert_eq!(pruned, settled, "{level}");
+                assert_eq!(h.last_exceeding(level), settled, "{level}");
             }
         }
     }
 
     #[test]
     fn the_hull_holds_every_piece() {
-        let (t, y, dy) = signal(4001, false);
+        let (t, y, dy) = signal(4001, 0..0);
         let h = Hermite::new(&t, &y, &dy);
         for k in 0..h.len() {
             let (lo, hi, abs_max) = h.piece(k).bounds();
             let (hull_lo, hull_hi) = h.hull(k).expect("finite samples");
             assert!(hull_lo <= lo && hi <= hull_hi, "piece {k}");
             assert!(abs_max <= hull_lo.abs().max(hull_hi.abs()), "piece {k}");
+            let (block_lo, block_hi) = h.blocks[k / BLOCK].expect("finite samples");
+            assert!(
+                block_lo <= hull_lo && hull_hi <= block_hi,
+                "block of piece {k}"
+            );
         }
     }
 }
