@@ -23,7 +23,7 @@ impl Recording {
     pub fn column(&self, name: &str) -> Option<Vec<f64>> {
         let j = self.columns.iter().position(|c| c == name)?;
         let n = self.columns.len();
-        Some(self.values.iter().skip(j).step_by(n).copied().collect())
+        Some(self.values.chunks_exact(n).map(|row| row[j]).collect())
     }
 
     /// CSV with a `time` column first; values in their shortest exact form.
