@@ -258,6 +258,18 @@ def test_an_action_that_is_not_a_number_is_refused():
         env.step(np.array([np.nan]))
 
 
+@pytest.mark.parametrize("action", [[1.0, 2.0], "one volt", [[1.0, 2.0]]])
+def test_an_action_of_the_wrong_shape_is_refused_naming_the_shape(action):
+    env = rip_gym.PendulumEnv()
+    env.reset(seed=0)
+    with pytest.raises(ValueError, match=r"action .*: must be 1 motor voltage in V, an array of shape \(1,\)"):
+        env.step(action)
+    vector = rip_gym.PendulumVectorEnv(num_envs=3)
+    vector.reset(seed=0)
+    with pytest.raises(ValueError, match=r"must be 3 motor voltages in V, an array of shape \(3,\)"):
+        vector.step(np.zeros(2))
+
+
 def test_render_draws_the_pendulum():
     env = rip_gym.PendulumEnv(render_mode="rgb_array")
     env.reset(seed=0, options={"x0": (0.0, 0.0, 0.0, 0.0)})

@@ -88,6 +88,15 @@ class Task:
         return self
 
 
+def _voltages(actions, n):
+    """The actions as n motor voltages; a ValueError naming the shape if they are not."""
+    try:
+        return np.asarray(actions, dtype=float).reshape(n)
+    except (TypeError, ValueError):
+        raise ValueError(f"action {actions!r}: must be {n} motor voltage{'s' if n > 1 else ''} in V, "
+                         f"an array of shape ({n},)") from None
+
+
 class _Plants:
     """The episodes of n plants: the native instances, the rig's parameters, each sub-environment's
     random generator, and the observation, reward and termination of a step (vectorized)."""
@@ -211,7 +220,7 @@ class _Plants:
     # The plants `restart` begin new episodes in the same native call instead of stepping (their
     # actions are ignored): their observation is the reset's, their reward 0, not terminated.
     def step(self, actions, restart=()):
-        u = np.minimum(np.maximum(np.asarray(actions, dtype=float).reshape(self.n), -self.u_max), self.u_max)
+        u = np.minimum(np.maximum(_voltages(actions, self.n), -self.u_max), self.u_max)
         u_bytes = u.tobytes()
         rows = self.episode_rows(restart) if len(restart) else None
         raw, log = self.native.step(u_bytes, [int(i) for i in restart], None if rows is None else rows.tobytes())
@@ -231,7 +240,7 @@ class _Plants:
 
     def step_one(self, action):
         task, q = self.task, self.task.q
-        u = min(max(float(np.asarray(action, dtype=float).reshape(1)[0]), -self.u_max), self.u_max)
+        u = min(max(float(_voltages(action, 1)[0]), -self.u_max), self.u_max)
         raw, log = self.native.step(_ONE.pack(u))
         meas1, meas2, theta1, theta2, omega1, omega2, applied = _OBSERVED.unpack(raw)
         if task.velocities == "true":
