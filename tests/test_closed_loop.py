@@ -127,6 +127,36 @@ def test_an_unknown_name_is_the_same_error_on_both_engines_with_the_closest_name
     assert str(e.value).startswith("plant has no parameter or input 'zzzz'")
 
 
+BAD_ARGUMENTS = [
+    (dict(step=0.0), r"step = 0.0: must be a positive number of seconds"),
+    (dict(step=-1e-3), r"step = -0.001: must be a positive number of seconds"),
+    (dict(step=float("nan")), r"step = nan: must be a finite number of seconds"),
+    (dict(stop_time=float("inf")), r"stop_time = inf: must be a finite number of seconds"),
+    (dict(stop_time="10"), r"stop_time = '10': must be a number \(in s\)"),
+    (dict(start_time=1.0, stop_time=0.5), r"stop_time = 0.5 must be after start_time = 1.0"),
+    (dict(x0=(0, 0.1)), r"x0 = \(0, 0.1\): must be 4 numbers \(theta1, theta2, omega1, omega2"),
+    (dict(x0="abcd"), r"x0 = 'abcd': must be 4 numbers"),
+    (dict(design="lqr", q=(1, 2, 3)), r"q = \(1, 2, 3\): must be 4 numbers \(the diagonal of Q\)"),
+    (dict(design="lqr", r="x"), r"r = 'x': must be a number \(the weight R of u\)"),
+    (dict(design="pole_placement", poles=(-1, -2)), r"poles = \(-1, -2\): must be 4 numbers"),
+    (dict(design="manual", gains=[[1, 2], [3, 4]]), r"gains = \[\[1, 2\], \[3, 4\]\]: must be 4 numbers"),
+    (dict(plant_parameters={"m2": "heavy"}), r"plant.m2 = 'heavy': m2 is a Real parameter, expected a number"),
+    (dict(plant_parameters={"m2": True}), r"plant.m2 = True: m2 is a Real parameter, expected a number"),
+    (dict(controller_parameters={"strategy": 1.5}),
+     r"controller.strategy = 1.5: strategy is an Enumeration parameter, expected an integer or item name"),
+    (dict(controller_parameters={"strategy": "fly"}),
+     r"controller.strategy = 'fly': must be one of \['balance', 'swing_up'\]"),
+]
+
+
+@pytest.mark.parametrize("engine", ["fmpy", "native"])
+@pytest.mark.parametrize("arguments, message", BAD_ARGUMENTS)
+def test_a_bad_argument_is_the_same_value_error_on_both_engines_naming_it(engine, arguments, message):
+    """Before any FMU runs: the argument or variable, what was given and what it must be."""
+    with pytest.raises(ValueError, match=message):
+        rip.simulate(**{"stop_time": 0.01, **arguments}, engine=engine)
+
+
 def test_bad_parameters_fail_with_the_fmu_log():
     with pytest.raises(master.SimulationError, match="initialize controller") as e:
         rip.simulate(design="lqr", r=-1.0, stop_time=0.01)

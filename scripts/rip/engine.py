@@ -6,6 +6,7 @@ chooses between them.
 """
 
 import difflib
+import math
 import os
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -62,6 +63,30 @@ def unknown_variable(component, name, settable):
     hint = (f"did you mean {' or '.join(close)}?" if close
             else f"its parameters and inputs are {', '.join(sorted(settable))}")
     return UnknownVariable(f"{component} has no parameter or input {name!r}: {hint}")
+
+
+def start_value(component, name, var, value):
+    """`value` as an engine sets it into the parameter or input `var` (fmpy's model variable) of
+    `component`: a number, an integer, a boolean, or an Enumeration's integer (its item's name
+    looked up); a ValueError naming the variable if it does not fit the type."""
+    if var.type == "Enumeration" and isinstance(value, str):
+        items = {i.name: int(i.value) for i in var.declaredType.items}
+        if value not in items:
+            raise ValueError(f"{component}.{name} = {value!r}: must be one of {sorted(items, key=items.get)}")
+        return items[value]
+    expected = {"Real": "a number", "Integer": "an integer", "Enumeration": "an integer or item name",
+                "Boolean": "true or false"}.get(var.type)
+    if expected is None:
+        raise TypeError(f"{component}.{name}: type {var.type} is not supported")
+    if var.type == "Boolean":
+        ok = isinstance(value, bool | np.bool_) or value in (0, 1)
+    else:
+        ok = (isinstance(value, int | float | np.integer | np.floating) and not isinstance(value, bool)
+              and (var.type == "Real" or float(value).is_integer()))
+    if not ok:
+        article = "an" if var.type[0] in "EI" else "a"
+        raise ValueError(f"{component}.{name} = {value!r}: {name} is {article} {var.type} parameter, expected {expected}")
+    return value
 
 
 class StepRefused(SimulationError):
@@ -159,28 +184,58 @@ def scenario(design=None, x0=None, plant_parameters=None, controller_parameters=
 
     plant_values = {**rig_plant, **(plant_parameters or {})}
     if x0 is not None:
+        x0 = four("x0", x0, "theta1, theta2, omega1, omega2 in rad and rad/s")
         plant_values.update({f"{s}_0": float(v) for s, v in zip(STATE, x0, strict=True)})
     controller_values = dict(rig_controller)
     if design is not None:
         controller_values["design"] = design
     if poles is not None:
-        for i, p in enumerate(np.asarray(poles, dtype=complex).reshape(4), start=1):
+        poles = four("poles", poles, "the closed-loop poles in 1/s", complex)
+        for i, p in enumerate(poles, start=1):
             controller_values[f"p{i}_re"], controller_values[f"p{i}_im"] = p.real, p.imag
     if q is not None:
-        controller_values.update({f"q{i}": float(v) for i, v in enumerate(np.reshape(q, 4), start=1)})
+        q = four("q", q, "the diagonal of Q")
+        controller_values.update({f"q{i}": float(v) for i, v in enumerate(q, start=1)})
     if r is not None:
-        controller_values["r"] = float(r)
+        controller_values["r"] = float(numbers("r", r, (), "the weight R of u"))
     if gains is not None:
-        controller_values.update({f"manual_K{i}": float(v) for i, v in enumerate(np.reshape(gains, 4), start=1)})
+        gains = four("gains", gains, "K1..K4 of u = -K (x - x_ref)")
+        controller_values.update({f"manual_K{i}": float(v) for i, v in enumerate(gains, start=1)})
     controller_values.update(controller_parameters or {})
     return plant_values, controller_values
 
 
+def numbers(name, values, shape, what, dtype=float):
+    """`values` as an array of `shape` (() for one number) of `dtype`: a ValueError naming the
+    argument if they are not (their range is the FMUs' to check, naming the variable)."""
+    try:
+        array = np.asarray(values, dtype=dtype)
+    except (TypeError, ValueError):
+        array = None
+    if array is None or array.shape != shape or isinstance(values, str | bytes | bool):
+        count = "a number" if shape == () else f"{shape[0]} numbers"
+        raise ValueError(f"{name} = {values!r}: must be {count} ({what})")
+    return array
+
+
+def four(name, values, what, dtype=float):
+    """`values` as 4 numbers of `dtype` (a ValueError naming the argument otherwise)."""
+    return numbers(name, values, (4,), what, dtype)
+
+
 def grid_steps(ordering, stop_time, step, start_time):
     """The number of communication steps, round((stop_time - start_time) / step), after
-    checking the ordering and that the grid ends on stop_time (ValueError otherwise)."""
+    checking the ordering and the times, and that the grid ends on stop_time (ValueError
+    otherwise)."""
     if ordering not in ORDERINGS:
         raise ValueError(f"ordering {ordering!r}: must be one of {ORDERINGS}")
+    for name, value in (("start_time", start_time), ("stop_time", stop_time), ("step", step)):
+        if not math.isfinite(numbers(name, value, (), "in s")):
+            raise ValueError(f"{name} = {value!r}: must be a finite number of seconds")
+    if not step > 0:
+        raise ValueError(f"step = {step!r}: must be a positive number of seconds")
+    if not stop_time > start_time:
+        raise ValueError(f"stop_time = {stop_time!r} must be after start_time = {start_time!r}")
     n_steps = int(round((stop_time - start_time) / step))
     if n_steps < 1 or abs(start_time + n_steps * step - stop_time) > 1e-9 * max(1.0, abs(stop_time)):
         raise ValueError(f"stop_time - start_time = {stop_time - start_time} is not a multiple of step = {step}")

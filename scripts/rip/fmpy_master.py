@@ -20,7 +20,8 @@ from fmpy.fmi2 import (
 )
 
 from .engine import (CONNECTIONS, REFERENCE_CONNECTIONS, STATUS_NAMES, SimulationError, StepRefused, grid_steps,
-                     loop_result, run_settings, set_points, step_reference, to_structured, unknown_variable)
+                     loop_result, run_settings, set_points, start_value, step_reference, to_structured,
+                     unknown_variable)
 
 
 @dataclass
@@ -123,17 +124,7 @@ class Instance:
         if var.causality not in ("parameter", "input"):
             raise ValueError(f"{self.name}.{name} is a {var.causality}, not a parameter or input")
         vr = [var.valueReference]
-        if var.type == "Enumeration" and isinstance(value, str):
-            value = self.file.enumeration_value(name, value)
-        expected = {"Real": "a number", "Integer": "an integer", "Enumeration": "an integer or item name",
-                    "Boolean": "true or false"}.get(var.type)
-        if expected is None:
-            raise TypeError(f"{self.name}.{name}: type {var.type} is not supported")
-        ok = (isinstance(value, bool | np.bool_) or value in (0, 1)) if var.type == "Boolean" else (
-            isinstance(value, int | float | np.integer | np.floating) and not isinstance(value, bool)
-            and (var.type == "Real" or float(value).is_integer()))
-        if not ok:
-            raise ValueError(f"{self.name}.{name} = {value!r}: {name} is a {var.type} parameter, expected {expected}")
+        value = start_value(self.name, name, var, value)
         if var.type == "Real":
             self.fmu.setReal(vr, [float(value)])
         elif var.type == "Boolean":

@@ -16,7 +16,7 @@ import fmpy
 import numpy as np
 
 from .engine import (CONNECTIONS, CONTROLLER_FMU, PLANT_FMU, REFERENCE_CONNECTIONS, STATUS_NAMES, SimulationError,
-                     StepRefused, grid_steps, loop_result, run_settings, scenario, set_points, to_structured,
+                     StepRefused, grid_steps, loop_result, run_settings, scenario, set_points, start_value, to_structured,
                      unknown_variable)
 from .metrics import NEEDS
 
@@ -71,8 +71,10 @@ class Loop:
                                  for n in self.system.variables(c, "calculatedParameter")]
         self.parameter_names = [f"{c}.{n}" for c in COMPONENTS for n in self.system.variables(c, "parameter")]
         self.after_init = self.calculated_names + self.parameter_names
-        md = fmpy.read_model_description(str(paths["controller"]))
-        design = next(v for v in md.modelVariables if v.name == "design")
+        # The settable variables by name, for the value checks both engines make (engine.start_value).
+        self.variables = {c: {v.name: v for v in fmpy.read_model_description(str(path)).modelVariables
+                              if v.name in self.settable[c]} for c, path in paths.items()}
+        design = self.variables["controller"]["design"]
         self.design_names = {int(i.value): i.name for i in design.declaredType.items}
 
     @classmethod
@@ -191,10 +193,12 @@ class Loop:
         return out
 
     def _checked(self, parameters):
-        """The parameters, each name one its component has (else the error the fmpy engine raises)."""
-        for component, name, _ in parameters:
+        """The parameters, each a variable its component has, of a value that fits its type (else
+        the error the fmpy engine raises)."""
+        for component, name, value in parameters:
             if name not in self.settable[component]:
                 raise unknown_variable(component, name, self.settable[component])
+            start_value(component, name, self.variables[component][name], value)
         return parameters
 
     def _result(self, raw, plant_values, controller_values, stop_time, step, ordering, start_time, set_point=None,
