@@ -31,7 +31,7 @@ def _refused(capsys, *argv):
 @pytest.mark.parametrize("value", ["0", "-0.001", "nan", "inf", "abc"])
 def test_step_must_be_a_positive_number(capsys, value):
     err = _refused(capsys, "--design", "dlqr", "--step", value)
-    assert "--step" in err and value in err
+    assert f"argument --step: '{value}': must be a finite number > 0" in err or f"'{value}' is not a number" in err
 
 
 def test_options_the_design_ignores_are_refused(capsys):

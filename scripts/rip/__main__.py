@@ -56,6 +56,7 @@ def _value(text):
 
 def _positive(text):
     """argparse type: a finite number > 0."""
+    text = text.strip()  # the space parse_args puts before "-<digit>"
     try:
         value = float(text)
     except ValueError:
@@ -67,7 +68,8 @@ def _positive(text):
 
 def _set_point(text):
     """argparse type of --ref: VALUE@TIME, e.g. 0.5@2."""
-    value, at, time = text.strip().partition("@")
+    text = text.strip()
+    value, at, time = text.partition("@")
     try:
         if not at:
             raise ValueError
