@@ -116,6 +116,28 @@ def test_a_model_that_lacks_a_term_is_reported_by_its_residual():
     assert not any("structure" in w for w in good.warnings), good.warnings
 
 
+def test_a_parameter_the_angles_do_not_depend_on_is_reported_as_undetermined_in_strict_json(tmp_path):
+    """m1 does not enter the model: the fit warns, and estimates.json, strict JSON, has null for
+    its standard error and its interval (a JSON reader refuses Infinity)."""
+    f = identify.fit(runs(3, duration=1.0), ["m1"], rig=RIG, plant_parameters={"omega_c": OMEGA_C})
+    assert any("m1 does not change the simulated angles" in w for w in f.warnings), f.warnings
+    identify.write_outputs(f, tmp_path)
+
+    def refuse(constant):
+        raise ValueError(f"{constant} is not JSON")
+
+    estimates = json.loads((tmp_path / "estimates.json").read_text(), parse_constant=refuse)
+    assert estimates["standard_errors"] == {"m1": None}
+    assert estimates["confidence_intervals_95"] == {"m1": [None, None]}
+    assert estimates["estimates"]["m1"] == f.estimates["m1"]
+
+
+@pytest.mark.parametrize("bad", [0, -3, 2.5, True])
+def test_a_bad_evaluation_limit_is_refused_naming_it(bad):
+    with pytest.raises(IdentificationError, match=f"max_evaluations = {bad!r}: must be a whole number >= 1"):
+        fit(runs(1, duration=0.5), max_evaluations=bad)
+
+
 def test_a_fit_that_stops_early_says_so():
     f = fit(runs(1, duration=2.0), free=("b1=0.01", "b2=0.01"), max_evaluations=2)
     assert not f.converged

@@ -11,8 +11,21 @@ import numpy as np
 # The angles a run measures, in the order of the report's columns (rip.identify fits them).
 ANGLES = ("theta1", "theta2")
 
+def _strict(value):
+    """`value` for strict JSON: a number that is not finite (a standard error the data do not
+    determine, an interval without bounds) becomes null."""
+    if isinstance(value, dict):
+        return {k: _strict(v) for k, v in value.items()}
+    if isinstance(value, list | tuple):
+        return [_strict(v) for v in value]
+    if isinstance(value, float | np.floating) and not math.isfinite(value):
+        return None
+    return value
+
+
 def summary(fit):
-    return {
+    """Every figure of the fit, for estimates.json (null where the data do not determine it)."""
+    return _strict({
         "engine": fit.engine,
         "rig": fit.rig,
         "runs": [{"name": m.name, "samples": m.samples, "channels": list(m.angles),
@@ -23,15 +36,14 @@ def summary(fit):
         "standard_errors": fit.standard_errors,
         "confidence_intervals_95": {k: list(v) for k, v in fit.intervals.items()},
         "correlation": {"names": [f.label for f in fit.free],
-                        "matrix": [[None if not math.isfinite(x) else float(x) for x in row]
-                                   for row in np.asarray(fit.correlation)]},
+                        "matrix": [[float(x) for x in row] for row in np.asarray(fit.correlation)]},
         "fit_percent": [{"run": m.name, **f} for m, f in zip(fit.runs, fit.fit_percent)],
         "converged": fit.converged,
         "message": fit.message,
         "evaluations": fit.evaluations,
         "warnings": fit.warnings,
         "parameters": fit.parameters,
-    }
+    })
 
 
 def _figure(fit, path):
@@ -116,7 +128,7 @@ def write_outputs(fit, out, command=None):
 
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
-    (out / "estimates.json").write_text(json.dumps(summary(fit), indent=2) + "\n")
+    (out / "estimates.json").write_text(json.dumps(summary(fit), indent=2, allow_nan=False) + "\n")
     _figure(fit, out / "fit.png")
     text = _report(fit, command)
     (out / "report.md").write_text(text)

@@ -16,6 +16,7 @@ perturbed runs of one Jacobian in one call of the native engine. The fmpy engine
 same FMI calls and gives the same numbers bit for bit.
 """
 
+import argparse
 import json
 import math
 from dataclasses import dataclass, field
@@ -484,6 +485,8 @@ def fit(runs, free=(), rig=None, plant_parameters=None, engine="native", plant_f
     runs = list(runs)
     if not runs:
         raise IdentificationError("no measured run given")
+    if isinstance(max_evaluations, bool) or not isinstance(max_evaluations, int) or max_evaluations < 1:
+        raise IdentificationError(f"max_evaluations = {max_evaluations!r}: must be a whole number >= 1")
     base = _plant_base(rig, plant_parameters)
     variables = _model_names(plant_fmu)
     for name in base:
@@ -661,8 +664,6 @@ examples:
 
 
 def _parser(command):
-    import argparse
-
     descriptions = {
         "identify": "Fit plant parameters to measured runs by nonlinear least squares on the plant FMU.",
         "validate": "Compare measured runs with the simulation of given parameters (no fit).",
@@ -702,8 +703,20 @@ def _parser(command):
                        help="a plant parameter to fit (repeatable), e.g. tau_c1 or J2=0.0002:0:0.01")
         p.add_argument("--fit-initial-state", action="store_true",
                        help="fit each run's initial state too (default: the first sample's angles, at rest)")
-        p.add_argument("--max-evaluations", type=int, default=200, help="limit of the optimizer (default 200)")
+        p.add_argument("--max-evaluations", type=_whole_number, default=200,
+                       help="limit of the optimizer (default 200)")
     return p
+
+
+def _whole_number(text):
+    """argparse type: a whole number >= 1."""
+    try:
+        value = int(text)
+    except ValueError:
+        value = 0
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"{text!r}: must be a whole number >= 1")
+    return value
 
 
 def _pairs(parser, items, option, prefix=None):
