@@ -134,6 +134,7 @@ BAD_ARGUMENTS = [
     (dict(stop_time=float("inf")), r"stop_time = inf: must be a finite number of seconds"),
     (dict(stop_time="10"), r"stop_time = '10': must be a number \(in s\)"),
     (dict(start_time=1.0, stop_time=0.5), r"stop_time = 0.5 must be after start_time = 1.0"),
+    (dict(stop_time=1e300), r"stop_time - start_time = 1e\+300 is 1e\+303 steps of 0.001: at most 1e\+12"),
     (dict(x0=(0, 0.1)), r"x0 = \(0, 0.1\): must be 4 numbers \(theta1, theta2, omega1, omega2"),
     (dict(x0="abcd"), r"x0 = 'abcd': must be 4 numbers"),
     (dict(design="lqr", q=(1, 2, 3)), r"q = \(1, 2, 3\): must be 4 numbers \(the diagonal of Q\)"),

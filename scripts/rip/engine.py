@@ -205,6 +205,10 @@ def scenario(design=None, x0=None, plant_parameters=None, controller_parameters=
     return plant_values, controller_values
 
 
+# The most communication steps a run may take (as cosim's): a sanity bound on the time grid.
+MAX_STEPS = 10**12
+
+
 def numbers(name, values, shape, what, dtype=float):
     """`values` as an array of `shape` (() for one number) of `dtype`: a ValueError naming the
     argument if they are not (their range is the FMUs' to check, naming the variable)."""
@@ -236,7 +240,10 @@ def grid_steps(ordering, stop_time, step, start_time):
         raise ValueError(f"step = {step!r}: must be a positive number of seconds")
     if not stop_time > start_time:
         raise ValueError(f"stop_time = {stop_time!r} must be after start_time = {start_time!r}")
-    n_steps = int(round((stop_time - start_time) / step))
+    n_steps = round((stop_time - start_time) / step)
+    if n_steps >= MAX_STEPS:
+        raise ValueError(f"stop_time - start_time = {stop_time - start_time} is {n_steps:.0e} steps of {step}: "
+                         f"at most {MAX_STEPS:.0e}")
     if n_steps < 1 or abs(start_time + n_steps * step - stop_time) > 1e-9 * max(1.0, abs(stop_time)):
         raise ValueError(f"stop_time - start_time = {stop_time - start_time} is not a multiple of step = {step}")
     return n_steps

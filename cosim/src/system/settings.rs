@@ -5,6 +5,10 @@ use std::str::FromStr;
 
 use crate::{Error, Parameter};
 
+/// The most communication steps a run may take: a sanity bound on the time grid (the
+/// recording of 10^12 points would not fit in memory anyway).
+const MAX_STEPS: f64 = 1e12;
+
 /// How a communication step is ordered (the module docs of [`super`]).
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Ordering {
@@ -91,7 +95,9 @@ impl RunSettings {
         }
     }
 
-    /// round((stop - start) / step) steps of exactly `step`, as the Python master.
+    /// round((stop - start) / step) steps of exactly `step`, as the Python master; an
+    /// error naming the settings if the grid is not one of at least one and fewer than
+    /// [`MAX_STEPS`] steps ending on the stop time.
     pub(super) fn steps(&self) -> Result<usize, Error> {
         let span = self.stop_time - self.start_time;
         if !(self.step.is_finite() && self.step > 0.0) {
@@ -100,15 +106,35 @@ impl RunSettings {
                 crate::short(self.step)
             )));
         }
-        let n = (span / self.step).round_ties_even();
-        let tolerance = 1e-9 * self.stop_time.abs().max(1.0);
-        if !(1.0..1e12).contains(&n)
-            || (self.start_time + n * self.step - self.stop_time).abs() > tolerance
-        {
+        let (start, stop, step) = (self.start_time, self.stop_time, self.step);
+        if !(start.is_finite() && stop.is_finite()) {
             return Err(Error::Settings(format!(
-                "stop_time - start_time = {} is not a positive multiple of step = {}",
+                "start_time = {}, stop_time = {}: both must be finite",
+                crate::short(start),
+                crate::short(stop)
+            )));
+        }
+        let n = (span / step).round_ties_even();
+        if n < 1.0 {
+            return Err(Error::Settings(format!(
+                "stop_time = {} must be at least one step = {} after start_time = {}",
+                crate::short(stop),
+                crate::short(step),
+                crate::short(start)
+            )));
+        }
+        if n >= MAX_STEPS {
+            return Err(Error::Settings(format!(
+                "stop_time - start_time = {} is {n:e} steps of {}: at most {MAX_STEPS:e}",
                 crate::short(span),
-                crate::short(self.step)
+                crate::short(step)
+            )));
+        }
+        if (start + n * step - stop).abs() > 1e-9 * stop.abs().max(1.0) {
+            return Err(Error::Settings(format!(
+                "stop_time - start_time = {} is not a multiple of step = {}",
+                crate::short(span),
+                crate::short(step)
             )));
         }
         Ok(n as usize)
@@ -141,5 +167,60 @@ impl StepInput {
     /// Its value at the communication point t of a grid of step h.
     pub fn value_at(&self, t: f64, h: f64) -> f64 {
         stepped(self.before, self.after, self.at, t, h)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn steps(start: f64, stop: f64, step: f64) -> Result<usize, String> {
+        RunSettings::new(start, stop, step, Ordering::GaussSeidel)
+            .steps()
+            .map_err(|e| e.to_string())
+    }
+
+    #[test]
+    fn the_time_grid_is_refused_naming_what_is_wrong_with_it() {
+        assert_eq!(steps(0.0, 10.0, 1e-3), Ok(10_000));
+        assert_eq!(steps(1.0, 1.5, 0.1), Ok(5));
+        for (start, stop, step, message) in [
+            (0.0, 1.0, 0.0, "step = 0: must be positive"),
+            (0.0, 1.0, f64::NAN, "step = NaN: must be positive"),
+            (
+                0.0,
+                f64::INFINITY,
+                1e-3,
+                "stop_time = inf: both must be finite",
+            ),
+            (
+                f64::NAN,
+                1.0,
+                1e-3,
+                "start_time = NaN, stop_time = 1: both must be finite",
+            ),
+            (
+                0.0,
+                0.0,
+                1e-3,
+                "stop_time = 0 must be at least one step = 0.001 after start_time = 0",
+            ),
+            (
+                1.0,
+                0.5,
+                0.1,
+                "stop_time = 0.5 must be at least one step = 0.1 after start_time = 1",
+            ),
+            (0.0, 1e300, 1e-3, "is 1e303 steps of 0.001: at most 1e12"),
+            (
+                0.0,
+                0.0105,
+                1e-3,
+                "stop_time - start_time = 0.0105 is not a multiple of step = 0.001",
+            ),
+        ] {
+            let error = steps(start, stop, step).expect_err(message);
+            assert!(error.contains(message), "{error} (expected {message})");
+        }
     }
 }
