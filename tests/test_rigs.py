@@ -3,6 +3,7 @@ Ecos and runs the same loop; the QUBE-Servo 2 linearization equals the one writt
 its published parameters with the courseware's textbook formulas; --rig balances the rig
 within its voltage limit."""
 
+import re
 import subprocess
 import sys
 
@@ -109,6 +110,35 @@ def test_an_unknown_rig_is_refused_with_the_close_names():
     done = subprocess.run([sys.executable, "-m", "rip", "--rig", "qube-servo2"], capture_output=True, text=True,
                           timeout=60)
     assert done.returncode == 2 and "did you mean qube-servo-2" in done.stderr and "Traceback" not in done.stderr
+
+
+MASS = '<ssv:Real value="0.024"/>'
+PLANT_MASS = '<ssv:Parameter name="plant.m2">\n      '  # what the plant's mass follows
+BAD_VALUES = [
+    ('<ssv:Real value="abc"/>', "parameter 'plant.m2': Real value='abc' is not a number"),
+    ('<ssv:Real/>', "parameter 'plant.m2': its Real element has no value attribute"),
+    ('<ssv:Integer value="1.5"/>', "parameter 'plant.m2': Integer value='1.5' is not a whole number"),
+    ('<ssv:String value="heavy"/>', "parameter 'plant.m2' has a String value; only Real, Integer and Boolean"),
+    (MASS + MASS, "parameter 'plant.m2' must hold one Real, Integer or Boolean value, not 2 elements"),
+    ("", "parameter 'plant.m2' must hold one Real, Integer or Boolean value, not 0 elements"),
+]
+
+
+@pytest.mark.parametrize("value, message", BAD_VALUES)
+def test_a_bad_value_in_a_parameter_set_is_refused_naming_the_parameter(tmp_path, value, message):
+    text = (rigs.RIGS_DIR / "qube-servo-2.ssv").read_text()
+    assert text.count(PLANT_MASS + MASS) == 1
+    path = tmp_path / "edited.ssv"
+    path.write_text(text.replace(PLANT_MASS + MASS, PLANT_MASS + value))
+    with pytest.raises(ValueError, match=re.escape(f"rig {path}: {message}")):
+        rigs.parameters(path)
+
+
+def test_a_comment_beside_a_value_is_not_a_value(tmp_path):
+    text = (rigs.RIGS_DIR / "qube-servo-2.ssv").read_text()
+    path = tmp_path / "commented.ssv"
+    path.write_text(text.replace(PLANT_MASS + MASS, PLANT_MASS + '<!-- weighed --><ssv:Real value="0.025"/>'))
+    assert rigs.parameters(path)[0]["m2"] == 0.025
 
 
 def test_the_cli_balances_the_qube_servo_2_within_its_voltage_limit(tmp_path):

@@ -198,14 +198,23 @@ def read_ssv(path):
         component, _, variable = name.partition(".")
         if component not in out or not variable:
             raise ValueError(f"rig {path}: parameter {name!r} must be named plant.NAME or controller.NAME")
-        (value,) = list(p) or [None]
-        kind = None if value is None else etree.QName(value).localname
-        text = None if value is None else value.get("value")
+        values = [v for v in p if isinstance(v.tag, str)]  # elements, not comments
+        if len(values) != 1:
+            raise ValueError(f"rig {path}: parameter {name!r} must hold one Real, Integer or Boolean value, "
+                             f"not {len(values)} elements")
+        kind, text = etree.QName(values[0]).localname, values[0].get("value")
+        read = {"Real": float, "Integer": int, "Boolean": lambda s: {"true": True, "false": False}[s]}.get(kind)
+        if read is None:
+            raise ValueError(f"rig {path}: parameter {name!r} has a {kind} value; only Real, Integer and Boolean "
+                             f"values are read")
+        if text is None:
+            raise ValueError(f"rig {path}: parameter {name!r}: its {kind} element has no value attribute")
         try:
-            out[component][variable] = {"Real": float, "Integer": int,
-                                        "Boolean": lambda s: {"true": True, "false": False}[s]}[kind](text)
+            out[component][variable] = read(text)
         except (KeyError, TypeError, ValueError):
-            raise ValueError(f"rig {path}: parameter {name!r} has no Real, Integer or Boolean value") from None
+            raise ValueError(f"rig {path}: parameter {name!r}: {kind} value={text!r} is not a "
+                             f"{'number' if kind == 'Real' else 'whole number' if kind == 'Integer' else 'true or false'}"
+                             ) from None
     return out["plant"], out["controller"]
 
 
