@@ -85,7 +85,8 @@ def start_value(component, name, var, value):
               and (var.type == "Real" or float(value).is_integer()))
     if not ok:
         article = "an" if var.type[0] in "EI" else "a"
-        raise ValueError(f"{component}.{name} = {value!r}: {name} is {article} {var.type} parameter, expected {expected}")
+        raise ValueError(f"{component}.{name} = {value!r}: {name} is {article} {var.type} parameter, "
+                         f"expected {expected}")
     return value
 
 
@@ -240,10 +241,11 @@ def grid_steps(ordering, stop_time, step, start_time):
         raise ValueError(f"step = {step!r}: must be a positive number of seconds")
     if not stop_time > start_time:
         raise ValueError(f"stop_time = {stop_time!r} must be after start_time = {start_time!r}")
-    n_steps = round((stop_time - start_time) / step)
-    if n_steps >= MAX_STEPS:
-        raise ValueError(f"stop_time - start_time = {stop_time - start_time} is {n_steps:.0e} steps of {step}: "
-                         f"at most {MAX_STEPS:.0e}")
+    n_steps = (stop_time - start_time) / step
+    if not n_steps < MAX_STEPS:
+        raise ValueError(f"stop_time - start_time = {stop_time - start_time} over step = {step} is more than "
+                         f"{MAX_STEPS:.0e} steps")
+    n_steps = int(round(n_steps))
     if n_steps < 1 or abs(start_time + n_steps * step - stop_time) > 1e-9 * max(1.0, abs(stop_time)):
         raise ValueError(f"stop_time - start_time = {stop_time - start_time} is not a multiple of step = {step}")
     return n_steps

@@ -11,6 +11,7 @@ import numpy as np
 # The angles a run measures, in the order of the report's columns (rip.identify fits them).
 ANGLES = ("theta1", "theta2")
 
+
 def _strict(value):
     """`value` for strict JSON: a number that is not finite (a standard error the data do not
     determine, an interval without bounds) becomes null."""

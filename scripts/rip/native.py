@@ -16,8 +16,8 @@ import fmpy
 import numpy as np
 
 from .engine import (CONNECTIONS, CONTROLLER_FMU, PLANT_FMU, REFERENCE_CONNECTIONS, STATUS_NAMES, SimulationError,
-                     StepRefused, grid_steps, loop_result, run_settings, scenario, set_points, start_value, to_structured,
-                     unknown_variable)
+                     StepRefused, grid_steps, loop_result, run_settings, scenario, set_points, start_value,
+                     to_structured, unknown_variable)
 from .metrics import NEEDS
 
 try:

@@ -125,7 +125,7 @@ impl RunSettings {
         }
         if n >= MAX_STEPS {
             return Err(Error::Settings(format!(
-                "stop_time - start_time = {} is {n:e} steps of {}: at most {MAX_STEPS:e}",
+                "stop_time - start_time = {} over step = {} is more than {MAX_STEPS:e} steps",
                 crate::short(span),
                 crate::short(step)
             )));
@@ -211,7 +211,18 @@ mod tests {
                 0.1,
                 "stop_time = 0.5 must be at least one step = 0.1 after start_time = 1",
             ),
-            (0.0, 1e300, 1e-3, "is 1e303 steps of 0.001: at most 1e12"),
+            (
+                0.0,
+                1e300,
+                1e-3,
+                "= 1e300 over step = 0.001 is more than 1e12 steps",
+            ),
+            (
+                0.0,
+                1.0,
+                5e-324,
+                "= 1 over step = 5e-324 is more than 1e12 steps",
+            ),
             (
                 0.0,
                 0.0105,
