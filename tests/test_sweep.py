@@ -160,12 +160,31 @@ def test_design_space_scenario_writes_the_three_analyses(tmp_path, capsys):
     assert "Robustness" in capsys.readouterr().out
 
 
-def test_design_space_refuses_design_and_a_bad_scale(tmp_path):
+@pytest.mark.parametrize("scale", ["0", "-1", "nan", "inf"])
+def test_design_space_refuses_design_and_a_bad_scale(tmp_path, capsys, scale):
     from rip import __main__ as cli
 
     with pytest.raises(SystemExit):
         cli.main(["--scenario", "design-space", "--design", "dlqr"])
-    assert cli.main(["--scenario", "design-space", "--scale", "0", "--out", str(tmp_path)]) == 1
+    capsys.readouterr()
+    assert cli.main(["--scenario", "design-space", "--scale", scale, "--out", str(tmp_path)]) == 1
+    assert f"error: --scale {float(scale)}: must be a finite number > 0" in capsys.readouterr().err
+
+
+def test_a_scheduler_that_does_not_answer_is_an_error_naming_it(tmp_path, capsys):
+    """No scheduler at the address: the error names it, and the command line says it without a
+    traceback."""
+    import dask
+
+    from rip import __main__ as cli
+
+    address = "tcp://127.0.0.1:1"  # nothing listens on port 1 of this machine
+    with dask.config.set({"distributed.comm.timeouts.connect": "1s"}):
+        with pytest.raises(ConnectionError, match=f"scheduler '{address}': cannot connect"):
+            rs.sweep(POINTS[:1], engine="fmpy", scheduler=address, progress=False)
+        status = cli.main(["--scenario", "design-space", "--scheduler", address, "--scale", "0.001",
+                           "--out", str(tmp_path)])
+    assert status == 1 and f"error: scheduler '{address}': cannot connect" in capsys.readouterr().err
 
 
 def test_sweep_on_an_existing_cluster_by_its_address(swept):

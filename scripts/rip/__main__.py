@@ -343,7 +343,7 @@ def main(argv=None, prog=None):
     except RunFailed as e:
         text, status = e.text, 1
         print(f"error: {e}", file=sys.stderr)
-    except (SimulationError, KeyError, ValueError) as e:
+    except (SimulationError, KeyError, ValueError, ConnectionError) as e:
         print(f"error: {e}", file=sys.stderr)
         return 1
     print()

@@ -423,8 +423,8 @@ RUNNERS = {"energy": energy, "attraction": attraction, "robustness": robustness}
 
 def main(args):
     """Run the chosen analyses, write out/design-space/ and return the text to print."""
-    if args.scale <= 0:
-        raise ValueError(f"--scale {args.scale}: must be > 0")
+    if not (0 < args.scale < math.inf):
+        raise ValueError(f"--scale {args.scale}: must be a finite number > 0")
     out = Path(args.out) / "design-space"
     out.mkdir(parents=True, exist_ok=True)
     start = time.perf_counter()

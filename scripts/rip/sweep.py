@@ -170,7 +170,12 @@ def dask_client(scheduler=None, n_workers=DEFAULT_WORKERS):
     from dask.distributed import Client
 
     cluster = local_cluster(n_workers) if scheduler is None else None
-    client = Client(cluster if cluster is not None else scheduler)
+    try:
+        client = Client(cluster if cluster is not None else scheduler)
+    except (OSError, TimeoutError) as e:
+        if cluster is not None:
+            cluster.close()
+        raise ConnectionError(f"scheduler {scheduler!r}: cannot connect: {e}") from None
     try:
         yield client
     finally:
@@ -325,7 +330,11 @@ def main(argv=None):
     if args.scheduler and any(a.split("=", 1)[0] == "--workers" for a in argv):
         p.error("--workers sizes the LocalCluster made here; with --scheduler its own workers run")
     threads = args.threads or (1 if args.scheduler else max(1, cores() // args.workers))
-    seconds, table = benchmark(args.runs, args.engine, args.scheduler, args.workers, args.stop_time, threads)
+    try:
+        seconds, table = benchmark(args.runs, args.engine, args.scheduler, args.workers, args.stop_time, threads)
+    except ConnectionError as e:
+        print(f"error: {e}", file=sys.stderr)
+        return 1
     ok = int((table["status"] == "ok").sum())
     engine = table["engine"].iloc[0]
     where = args.scheduler or f"a LocalCluster of {args.workers} workers x {threads} threads"
