@@ -171,6 +171,18 @@ def test_design_space_refuses_design_and_a_bad_scale(tmp_path, capsys, scale):
     assert f"error: --scale {float(scale)}: must be a finite number > 0" in capsys.readouterr().err
 
 
+@pytest.mark.parametrize("argv, message", [
+    (["--runs", "0"], "--runs 0: must be at least 1"),
+    (["--stop-time", "inf"], "--stop-time inf: stop_time = inf: must be a finite number of seconds"),
+    (["--stop-time", "0.0105"], "--stop-time 0.0105: stop_time - start_time = 0.0105 is not a multiple of step"),
+    (["--threads", "0"], "argument --threads: '0': a task runs on at least 1 thread"),
+])
+def test_the_sweep_benchmark_refuses_bad_options_before_it_runs(capsys, argv, message):
+    with pytest.raises(SystemExit) as e:
+        rs.main(argv)
+    assert e.value.code == 2 and message in capsys.readouterr().err
+
+
 def test_a_scheduler_that_does_not_answer_is_an_error_naming_it(tmp_path, capsys):
     """No scheduler at the address: the error names it, and the command line says it without a
     traceback."""

@@ -27,6 +27,7 @@ from pathlib import Path
 import numpy as np
 
 from . import metrics
+from .engine import grid_steps
 from .master import SimulationError, simulate
 
 RUN_OPTIONS = ("design", "stop_time", "step", "ordering")
@@ -137,7 +138,7 @@ def default_batch_size(n_points, n_workers):
     return max(1, min(100, math.ceil(n_points / (16 * max(1, n_workers)))))
 
 
-def worker_count(text):
+def worker_count(text, why="a LocalCluster needs at least 1 worker"):
     """argparse type of --workers: a whole number >= 1 (a LocalCluster of 0 workers waits for ever)."""
     import argparse
 
@@ -146,8 +147,13 @@ def worker_count(text):
     except ValueError:
         raise argparse.ArgumentTypeError(f"{text!r} is not a whole number") from None
     if value < 1:
-        raise argparse.ArgumentTypeError(f"{text!r}: a LocalCluster needs at least 1 worker")
+        raise argparse.ArgumentTypeError(f"{text!r}: {why}")
     return value
+
+
+def thread_count(text):
+    """argparse type of --threads: a whole number >= 1."""
+    return worker_count(text, "a task runs on at least 1 thread")
 
 
 def cores():
@@ -321,12 +327,16 @@ def main(argv=None):
     p.add_argument("--engine", choices=ENGINES, help="default: native where built, else fmpy")
     p.add_argument("--scheduler", metavar="ADDRESS", help="an existing Dask scheduler (default: a LocalCluster)")
     p.add_argument("--workers", type=worker_count, default=DEFAULT_WORKERS, help="LocalCluster worker processes (default 2)")
-    p.add_argument("--threads", type=worker_count,
+    p.add_argument("--threads", type=thread_count,
                    help="native runs at once per task (default: the cores shared among the workers)")
     argv = sys.argv[1:] if argv is None else list(argv)
     args = p.parse_args(argv)
-    if args.runs < 1 or not args.stop_time > 0:
-        p.error("--runs must be at least 1 and --stop-time positive")
+    if args.runs < 1:
+        p.error(f"--runs {args.runs}: must be at least 1")
+    try:
+        grid_steps("gauss-seidel", args.stop_time, 1e-3, 0.0)  # the runs' grid: 1 ms steps from 0
+    except ValueError as e:
+        p.error(f"--stop-time {args.stop_time:g}: {e}")
     if args.scheduler and any(a.split("=", 1)[0] == "--workers" for a in argv):
         p.error("--workers sizes the LocalCluster made here; with --scheduler its own workers run")
     threads = args.threads or (1 if args.scheduler else max(1, cores() // args.workers))
