@@ -82,6 +82,9 @@ def main(argv=None):
     parser.add_argument("--runs", type=int, default=21, help="native runs per figure (default: %(default)s)")
     parser.add_argument("--fmpy-runs", type=int, default=3, help="fmpy runs (default: %(default)s)")
     args = parser.parse_args(argv)
+    for option, value in (("--runs", args.runs), ("--fmpy-runs", args.fmpy_runs)):
+        if value < 1:
+            parser.error(f"{option} {value}: a median needs at least 1 run")
     loop = Loop()
     scenario = dict(design="dlqr", q=Q3, r=1.0, x0=(0, 0.1, 0, 0), stop_time=STOP, step=STEP)
     reference = loop.run(**scenario)

@@ -1,0 +1,20 @@
+"""The benchmark commands (python -m rip.bench, rip.gym_bench, rip.mpc_bench) refuse an option
+that would make their figures meaningless before they measure anything: a median of no run
+printed NaN and called a target missed."""
+
+import pytest
+
+from rip import bench, gym_bench, mpc_bench
+
+
+@pytest.mark.parametrize("main, argv, message", [
+    (bench.main, ["--runs", "0"], "--runs 0: a median needs at least 1 run"),
+    (bench.main, ["--fmpy-runs", "-1"], "--fmpy-runs -1: a median needs at least 1 run"),
+    (gym_bench.main, ["--envs", "0"], "--envs must be at least 1"),
+    (gym_bench.main, ["--seconds", "nan"], "--seconds positive"),
+    (mpc_bench.main, ["--grid", "1"], "--grid 1: at least 2 points per axis"),
+])
+def test_a_benchmark_refuses_an_option_that_measures_nothing(capsys, main, argv, message):
+    with pytest.raises(SystemExit) as e:
+        main(argv)
+    assert e.value.code == 2 and message in capsys.readouterr().err
