@@ -16,7 +16,6 @@ perturbed runs of one Jacobian in one call of the native engine. The fmpy engine
 same FMI calls and gives the same numbers bit for bit.
 """
 
-import argparse
 import json
 import math
 from dataclasses import dataclass, field
@@ -664,6 +663,10 @@ examples:
 
 
 def _parser(command):
+    import argparse
+
+    from .sweep import worker_count
+
     descriptions = {
         "identify": "Fit plant parameters to measured runs by nonlinear least squares on the plant FMU.",
         "validate": "Compare measured runs with the simulation of given parameters (no fit).",
@@ -703,20 +706,10 @@ def _parser(command):
                        help="a plant parameter to fit (repeatable), e.g. tau_c1 or J2=0.0002:0:0.01")
         p.add_argument("--fit-initial-state", action="store_true",
                        help="fit each run's initial state too (default: the first sample's angles, at rest)")
-        p.add_argument("--max-evaluations", type=_whole_number, default=200,
+        p.add_argument("--max-evaluations", type=lambda text: worker_count(text, "must be a whole number >= 1"),
+                       default=200,
                        help="limit of the optimizer (default 200)")
     return p
-
-
-def _whole_number(text):
-    """argparse type: a whole number >= 1."""
-    try:
-        value = int(text)
-    except ValueError:
-        value = 0
-    if value < 1:
-        raise argparse.ArgumentTypeError(f"{text!r}: must be a whole number >= 1")
-    return value
 
 
 def _pairs(parser, items, option, prefix=None):

@@ -204,6 +204,7 @@ def read_ssv(path):
                              f"not {len(values)} elements")
         kind, text = etree.QName(values[0]).localname, values[0].get("value")
         read = {"Real": float, "Integer": int, "Boolean": lambda s: {"true": True, "false": False}[s]}.get(kind)
+        what = {"Real": "a number", "Integer": "a whole number", "Boolean": "true or false"}.get(kind)
         if read is None:
             raise ValueError(f"rig {path}: parameter {name!r} has a {kind} value; only Real, Integer and Boolean "
                              f"values are read")
@@ -212,9 +213,7 @@ def read_ssv(path):
         try:
             out[component][variable] = read(text)
         except (KeyError, TypeError, ValueError):
-            raise ValueError(f"rig {path}: parameter {name!r}: {kind} value={text!r} is not a "
-                             f"{'number' if kind == 'Real' else 'whole number' if kind == 'Integer' else 'true or false'}"
-                             ) from None
+            raise ValueError(f"rig {path}: parameter {name!r}: {kind} value={text!r} is not {what}") from None
     return out["plant"], out["controller"]
 
 
