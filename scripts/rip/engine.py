@@ -8,6 +8,7 @@ chooses between them.
 import difflib
 import math
 import os
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -183,6 +184,9 @@ def scenario(design=None, x0=None, plant_parameters=None, controller_parameters=
 
         rig_plant, rig_controller = rigs.parameters(rig)
 
+    for name, given in (("plant_parameters", plant_parameters), ("controller_parameters", controller_parameters)):
+        if given is not None and not isinstance(given, Mapping):
+            raise ValueError(f"{name} = {given!r}: must be a mapping {{name: value}}")
     plant_values = {**rig_plant, **(plant_parameters or {})}
     if x0 is not None:
         x0 = four("x0", x0, "theta1, theta2, omega1, omega2 in rad and rad/s")
@@ -221,6 +225,17 @@ def numbers(name, values, shape, what, dtype=float):
         count = "a number" if shape == () else f"{shape[0]} numbers"
         raise ValueError(f"{name} = {values!r}: must be {count} ({what})")
     return array
+
+
+def checked_set_point(set_point):
+    """The arm set-point step (value in rad, time in s) as two finite floats, or None; a
+    ValueError naming it otherwise."""
+    if set_point is None:
+        return None
+    value, at = numbers("set_point", set_point, (2,), "the value in rad and the time in s")
+    if not (math.isfinite(value) and math.isfinite(at)):
+        raise ValueError(f"set_point = {set_point!r}: the value and the time must be finite")
+    return float(value), float(at)
 
 
 def four(name, values, what, dtype=float):

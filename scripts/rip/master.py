@@ -41,8 +41,8 @@ they are read right after the step, as fmpy does (before the new u arrives).
 from . import fmpy_master
 from .engine import (CONNECTIONS, CONTROLLER_FMU, DESIGNS, DIST, ENGINES, HARDWARE_OUTPUTS, HARDWARE_PARAMETERS,
                      MPC_OUTPUTS, ORDERINGS, PLANT_FMU, REFERENCE_CONNECTIONS, REFERENCE_FMU, ROOT, STATE,
-                     STATUS_NAMES, SWING_UP_OUTPUTS, Result, SimulationError, StepRefused, UnknownVariable, scenario,
-                     unknown_variable)
+                     STATUS_NAMES, SWING_UP_OUTPUTS, Result, SimulationError, StepRefused, UnknownVariable,
+                     checked_set_point, scenario, unknown_variable)
 from .fmpy_master import CoSimulation, FmuFile, Instance, cosimulate, load
 
 
@@ -96,6 +96,7 @@ def simulate(
         raise ValueError(f"engine {engine!r}: must be one of {ENGINES}")
     if set_point is not None and reference_parameters is not None:
         raise ValueError("set_point and reference_parameters both set theta1_ref: give one")
+    set_point = checked_set_point(set_point)
     plant_values, controller_values = scenario(design, x0, plant_parameters, controller_parameters, poles, q, r, gains,
                                                rig)
     if engine == "native":

@@ -16,8 +16,8 @@ import fmpy
 import numpy as np
 
 from .engine import (CONNECTIONS, CONTROLLER_FMU, PLANT_FMU, REFERENCE_CONNECTIONS, STATUS_NAMES, SimulationError,
-                     StepRefused, grid_steps, loop_result, run_settings, scenario, set_points, start_value,
-                     to_structured, unknown_variable)
+                     StepRefused, checked_set_point, grid_steps, loop_result, run_settings, scenario, set_points,
+                     start_value, to_structured, unknown_variable)
 from .metrics import NEEDS
 
 try:
@@ -110,6 +110,7 @@ class Loop:
         grid_steps(ordering, stop_time, step, start_time)
         if set_point is not None and reference_parameters is not None:
             raise ValueError("set_point and reference_parameters both set theta1_ref: give one")
+        set_point = checked_set_point(set_point)
         if (reference_parameters is not None) != self.has_reference:
             raise ValueError("reference_parameters need a Loop with reference_fmu (rip.simulate makes one), "
                              "and a Loop with reference_fmu needs reference_parameters")
