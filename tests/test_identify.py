@@ -138,6 +138,10 @@ def test_a_bad_evaluation_limit_is_refused_naming_it(bad):
         fit(runs(1, duration=0.5), max_evaluations=bad)
 
 
+def test_a_numpy_whole_number_is_an_evaluation_limit():
+    assert fit(runs(1, duration=0.5), free=("b1",), max_evaluations=np.int64(1)).evaluations >= 1
+
+
 def test_a_fit_that_stops_early_says_so():
     f = fit(runs(1, duration=2.0), free=("b1=0.01", "b2=0.01"), max_evaluations=2)
     assert not f.converged

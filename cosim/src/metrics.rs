@@ -393,7 +393,7 @@ impl<'a> Hermite<'a> {
 
     /// The last piece whose |y| exceeds `level`.
     fn last_exceeding(&self, level: f64) -> Option<usize> {
-        // Blocks from the last on: pieces [start, end) of block b are left.
+        // The blocks from the last one back; a block its joined hull rules out is passed over.
         (0..self.blocks.len()).rev().find_map(|b| {
             if !may_exceed(self.blocks[b], level) {
                 return None;

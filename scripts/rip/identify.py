@@ -19,6 +19,7 @@ same FMI calls and gives the same numbers bit for bit.
 import json
 import math
 from dataclasses import dataclass, field
+from numbers import Integral
 from pathlib import Path
 
 import numpy as np
@@ -484,7 +485,7 @@ def fit(runs, free=(), rig=None, plant_parameters=None, engine="native", plant_f
     runs = list(runs)
     if not runs:
         raise IdentificationError("no measured run given")
-    if isinstance(max_evaluations, bool) or not isinstance(max_evaluations, int) or max_evaluations < 1:
+    if isinstance(max_evaluations, bool) or not isinstance(max_evaluations, Integral) or max_evaluations < 1:
         raise IdentificationError(f"max_evaluations = {max_evaluations!r}: must be a whole number >= 1")
     base = _plant_base(rig, plant_parameters)
     variables = _model_names(plant_fmu)

@@ -178,7 +178,7 @@ def dask_client(scheduler=None, n_workers=DEFAULT_WORKERS):
     cluster = local_cluster(n_workers) if scheduler is None else None
     try:
         client = Client(cluster if cluster is not None else scheduler)
-    except (OSError, TimeoutError) as e:
+    except OSError as e:  # TimeoutError among them
         if cluster is not None:
             cluster.close()
         raise ConnectionError(f"scheduler {scheduler!r}: cannot connect: {e}") from None
