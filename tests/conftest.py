@@ -1,6 +1,8 @@
 """Fixtures shared by the tests: the plant FMU (tests/test_plant_*.py), the built packages, the
 references and the measured figures."""
 
+import os
+import tempfile
 import zipfile
 
 import fmpy
@@ -9,6 +11,23 @@ import pytest
 import fmi_raw
 import measured as measured_figures
 import reference
+
+
+@pytest.fixture(scope="session", autouse=True)
+def temporary_files(tmp_path_factory):
+    """Every temporary file of the session (this process's, its children's and those of the
+    libraries it calls: fmpy, Ecos, libcosim, Dask) inside pytest's own temporary folder, which
+    pytest prunes to its last few runs: what a library leaves behind does not fill the disk."""
+    folder = tmp_path_factory.mktemp("tmp", numbered=False)
+    saved = os.environ.get("TMPDIR"), tempfile.tempdir
+    os.environ["TMPDIR"] = str(folder)
+    tempfile.tempdir = str(folder)
+    yield folder
+    if saved[0] is None:
+        os.environ.pop("TMPDIR")
+    else:
+        os.environ["TMPDIR"] = saved[0]
+    tempfile.tempdir = saved[1]
 
 
 @pytest.fixture(scope="session")

@@ -2,34 +2,18 @@
 addressed by variable names, and the closed loop in the master's default ordering,
 call for call as rip.fmpy_master._gauss_seidel does it with the FMI 2.0 FMUs."""
 
-import atexit
-import shutil
 from pathlib import Path
 
-import fmpy
 import numpy as np
 from fmpy.fmi3 import FMU3Model, FMU3Slave
 
 import rip
+from fmi_raw import extracted
 from rip import master
 
 ROOT = Path(__file__).resolve().parents[1]
 PLANT_FMU3 = ROOT / "dist" / "fmi3" / "RotaryInvertedPendulum.fmu"
 CONTROLLER_FMU3 = ROOT / "dist" / "fmi3" / "StateFeedbackController.fmu"
-
-_extracted = {}
-
-
-def extracted(path):
-    """(unzip directory, model description) of an FMU, extracted once per process."""
-    path = Path(path)
-    if not path.is_file():
-        raise FileNotFoundError(f"{path} is missing: run ./scripts/build first")
-    if path not in _extracted:
-        unzipdir = fmpy.extract(str(path))
-        atexit.register(shutil.rmtree, unzipdir, ignore_errors=True)
-        _extracted[path] = (unzipdir, fmpy.read_model_description(str(path)))
-    return _extracted[path]
 
 
 class Fmi3:

@@ -13,7 +13,7 @@ import functools
 import importlib
 import inspect
 import os
-from ctypes import POINTER, byref, c_char_p, c_double, c_int, c_size_t, c_uint, c_void_p
+from ctypes import POINTER, c_char_p, c_double, c_int, c_size_t, c_uint, c_void_p
 from pathlib import Path
 
 import numpy as np
@@ -23,6 +23,7 @@ from fmpy.fmi2 import FMU2Slave, fmi2CallbackFunctions, fmi2CallbackLoggerTYPE, 
 
 import fmpy_logger_proxy
 import isolation
+from rip import fmpy_master
 
 OK, WARNING, DISCARD, ERROR, FATAL = range(5)
 # fmi2StatusKind
@@ -37,6 +38,14 @@ DIR_ENV = "PLANT_FMU_DIR"
 
 STATES = ("theta1", "theta2", "omega1", "omega2")
 OUTPUTS = STATES + ("tau1", "current", "energy")
+
+
+def extracted(path):
+    """(unzip directory, model description) of the FMU at `path`: extracted once per process
+    (again if the file changed) and removed at exit (a child of isolation.in_child extracts into
+    a folder its parent removes): the suite's one way to unpack an FMU."""
+    fmu = fmpy_master.load(path)
+    return fmu.unzipdir, fmu.model_description
 
 
 @functools.cache

@@ -7,10 +7,16 @@ Every child is a fork of one forkserver that has imported the heavy modules once
 process, as with spawn, without paying the imports each time. What runs there is a module-level
 function (the forkserver imports it by name, so its module's name must be unique: not a
 conftest), with picklable arguments and result.
+
+A child ends with os._exit, so nothing it leaves behind is cleaned up at exit; its temporary
+files (FMUs fmpy extracts, among them) go to a folder of its own that the parent removes when
+the child has ended, crashed or been killed.
 """
 
 import multiprocessing
 import os
+import shutil
+import tempfile
 import time
 import traceback
 
@@ -36,10 +42,11 @@ def reached(case):
         _report.send(("case", case))
 
 
-def _child_main(function, args, env, report):
+def _child_main(function, args, env, scratch, report):
     global _report
     _report = report
     os.environ.update(env)
+    tempfile.tempdir = scratch
     try:
         result = function(*args)
     except BaseException:
@@ -55,9 +62,17 @@ def in_child(function, *args, env=None, timeout=120):
     """`function(*args)` in a fresh child process, with the environment variables `env` set
     there; its result. An exception in the child, a crash or a hang fails the calling test with
     the child's traceback, the signal or the timeout, and the last case the child reached."""
+    scratch = tempfile.mkdtemp(prefix="rip-child-")
+    try:
+        return _run_child(function, args, env, scratch, timeout)
+    finally:
+        shutil.rmtree(scratch, ignore_errors=True)
+
+
+def _run_child(function, args, env, scratch, timeout):
     ctx = _forkserver()
     receive, send = ctx.Pipe(duplex=False)
-    child = ctx.Process(target=_child_main, args=(function, args, dict(env or {}), send))
+    child = ctx.Process(target=_child_main, args=(function, args, dict(env or {}), scratch, send))
     child.start()
     send.close()
     deadline = time.monotonic() + timeout

@@ -15,6 +15,7 @@ from fmpy.validation import validate_fmu
 from lxml import etree
 
 import fmi3_support as f3
+from fmi_raw import extracted
 from rip import master
 
 PAIRS = [(f3.PLANT_FMU3, master.PLANT_FMU), (f3.CONTROLLER_FMU3, master.CONTROLLER_FMU),
@@ -28,7 +29,7 @@ def test_fmpy_validates_the_fmi3_fmu_against_the_schema_and_its_rules(fmu3, fmu2
     # the schema shipped with fmpy, read at test time
     schema = etree.XMLSchema(file=os.path.join(os.path.dirname(fmpy.__file__), "schema", "fmi3",
                                                "fmi3ModelDescription.xsd"))
-    unzipdir, _ = f3.extracted(fmu3)
+    unzipdir, _ = extracted(fmu3)
     doc = etree.parse(os.path.join(unzipdir, "modelDescription.xml"))
     assert schema.validate(doc), schema.error_log
     assert os.path.isfile(os.path.join(unzipdir, "binaries", "x86_64-linux",
@@ -37,7 +38,7 @@ def test_fmpy_validates_the_fmi3_fmu_against_the_schema_and_its_rules(fmu3, fmu2
 
 @pytest.mark.parametrize("fmu3, fmu2", PAIRS, ids=IDS)
 def test_the_fmi3_description_is_the_fmi2_table(fmu3, fmu2):
-    _, md3 = f3.extracted(fmu3)
+    _, md3 = extracted(fmu3)
     md2 = fmpy.read_model_description(str(fmu2))
     assert md3.fmiVersion == "3.0" and md2.fmiVersion == "2.0"
     assert md3.instantiationToken == md2.guid

@@ -14,6 +14,7 @@ import numpy as np
 import pytest
 from gymnasium.utils.env_checker import check_env
 
+from fmi_raw import extracted
 from rip import gym as rip_gym
 from rip import master, rigs
 
@@ -98,10 +99,9 @@ def test_a_vector_environment_is_its_single_environments_bit_for_bit(kind):
 
 def plant_by_fmpy(parameters, actions, steps, step):
     """The plant FMU driven by fmpy: the parameters, then each action held for `steps` steps."""
-    md = fmpy.read_model_description(str(PLANT))
+    unzipped, md = extracted(PLANT)
     vr = {v.name: v.valueReference for v in md.modelVariables}
     types = {v.name: v.type for v in md.modelVariables}
-    unzipped = fmpy.extract(str(PLANT))
     fmu = fmpy.fmi2.FMU2Slave(guid=md.guid, unzipDirectory=unzipped, modelIdentifier=md.coSimulation.modelIdentifier)
     fmu.instantiate()
     fmu.setupExperiment(startTime=0.0)

@@ -59,3 +59,31 @@ def test_a_hang_in_the_child_fails_the_test_at_its_timeout():
         in_child(hang, timeout=timeout)
     # killed when the timeout is up, not after a second wait as long
     assert time.monotonic() - started < 2 * timeout
+
+
+def extract_the_plant_then(end):
+    """Extract the plant FMU as the suite's tests do (fmpy.extract, into a temporary folder), name
+    the folder as the case reached, then end as `end` says."""
+    import fmpy
+
+    from rip.engine import PLANT_FMU
+
+    folder = str(fmpy.extract(str(PLANT_FMU)))
+    reached(folder)
+    if end == "crash":
+        os.abort()
+    return folder
+
+
+@pytest.mark.parametrize("end", ["return", "crash"])
+def test_what_a_child_extracts_is_removed_when_it_ends(end):
+    # The child ends with os._exit (no cleanup at exit) or a signal; the parent removes its
+    # temporary folder, so thousands of children do not fill the disk.
+    if end == "return":
+        folder = in_child(extract_the_plant_then, end)
+    else:
+        with pytest.raises(AssertionError, match="crashed") as crashed:
+            in_child(extract_the_plant_then, end)
+        folder = str(crashed.value).split("last case reached: ")[1].split(":\n")[0]
+    assert os.path.isabs(folder)
+    assert not os.path.exists(folder)

@@ -14,6 +14,7 @@ import qpsolvers
 import scipy.linalg
 from fmpy.fmi2 import FMU2Slave
 
+import fmi_raw
 import rip
 from controller_helpers import DESIGN, Q3, TABLE2, Controller, extracted, fmi2Error, fmi2Warning, linearize
 from fmi3_support import CONTROLLER_FMU3, Fmi3
@@ -250,10 +251,7 @@ def _fmi2_loop(steps, state_at=None, start_state=None):
     FMU states of both after `state_at` steps, or a start from such states."""
     unzip_c, md_c = extracted()
     plant_path = rip.master.ROOT / "dist" / "RotaryInvertedPendulum.fmu"
-    import fmpy
-
-    md_p = fmpy.read_model_description(str(plant_path))
-    unzip_p = fmpy.extract(str(plant_path))
+    unzip_p, md_p = fmi_raw.extracted(plant_path)
     vr_p = {v.name: v.valueReference for v in md_p.modelVariables}
     vr_c = {v.name: v.valueReference for v in md_c.modelVariables}
     plant = FMU2Slave(guid=md_p.guid, unzipDirectory=unzip_p, modelIdentifier=md_p.coSimulation.modelIdentifier,

@@ -6,11 +6,12 @@ behind OK, never a crash (each case in a child process)."""
 import math
 from pathlib import Path
 
-import fmpy
 import pytest
 from fmpy.fmi1 import FMICallException
 from fmpy.fmi2 import FMU2Slave
 from fmpy.fmi3 import FMU3Slave
+
+from fmi_raw import extracted
 
 ROOT = Path(__file__).resolve().parents[2]
 PROFILES = ("constant", "step", "square", "sine", "smooth")
@@ -27,10 +28,9 @@ OK, ERROR = 0, 3
 def run(standard, profile, name, value):
     """(where it stopped: 'set', 'init', 'get' or None, status, values, log)."""
     path = ROOT / "dist" / ("fmi3/" if standard == 3 else "") / "ArmReference.fmu"
-    md = fmpy.read_model_description(str(path))
+    unzipdir, md = extracted(path)
     var = {v.name: v for v in md.modelVariables}
     log = []
-    unzipdir = fmpy.extract(str(path))
     item = next(int(i.value) for i in var["profile"].declaredType.items if i.name == profile)
     if standard == 2:
         fmu = FMU2Slave(guid=md.guid, unzipDirectory=unzipdir, modelIdentifier="ArmReference", instanceName="ref")

@@ -6,13 +6,13 @@ function's name), or the same gain, bit for bit (both FMUs compute it with the s
 import math
 from pathlib import Path
 
-import fmpy
 import pytest
 from fmpy.fmi1 import FMICallException
 from fmpy.fmi3 import FMU3Slave
 
 import controller_helpers as ch
 from controller_cases import designed_with
+from fmi_raw import extracted
 
 ROOT = Path(__file__).resolve().parents[2]
 FMU3 = ROOT / "dist" / "fmi3" / "StateFeedbackController.fmu"
@@ -21,10 +21,10 @@ ERROR = 3
 
 def designed3_with(params):
     """(exit status, error messages, K or None) of one design by the FMI 3.0 controller."""
-    md = fmpy.read_model_description(str(FMU3))
+    unzipdir, md = extracted(FMU3)
     var = {v.name: v for v in md.modelVariables}
     log = []
-    fmu = FMU3Slave(guid=md.guid, unzipDirectory=fmpy.extract(str(FMU3)),
+    fmu = FMU3Slave(guid=md.guid, unzipDirectory=unzipdir,
                     modelIdentifier=md.coSimulation.modelIdentifier, instanceName="ctl")
     fmu.instantiate(loggingOn=True, logMessage=lambda _e, status, _c, m: log.append(
         (int(status), m.decode(errors="replace"))))

@@ -8,7 +8,6 @@ Every case runs in a child process."""
 import math
 from pathlib import Path
 
-import fmpy
 import pytest
 from fmpy.fmi1 import FMICallException
 from fmpy.fmi2 import FMU2Slave
@@ -28,8 +27,7 @@ ERROR = 3
 def read_after_set(standard, which, parameters, inputs, outputs):
     """Instantiate, set parameters, initialize, set inputs, read outputs: (status, values, log)."""
     path = ROOT / "dist" / ("fmi3/" if standard == 3 else "") / FMUS[which]
-    md = fmpy.read_model_description(str(path))
-    unzipdir = fmpy.extract(str(path))
+    unzipdir, md = fmi_raw.extracted(path)
     vr = {v.name: v for v in md.modelVariables}
     log = []
     if standard == 2:

@@ -6,10 +6,11 @@ in every state; these are the two calls that once answered OK.)"""
 
 from pathlib import Path
 
-import fmpy
 import pytest
 from fmpy.fmi1 import FMICallException
 from fmpy.fmi3 import FMU3Slave
+
+from fmi_raw import extracted
 
 ROOT = Path(__file__).resolve().parents[2]
 FMUS = {"plant": ("RotaryInvertedPendulum.fmu", "theta1", "u"),
@@ -22,10 +23,10 @@ def call_in(which, state):
     """(status, log) of the call in `state` ('instantiated': a getter; 'terminated': a setter)."""
     name, output, input_ = FMUS[which]
     path = ROOT / "dist" / "fmi3" / name
-    md = fmpy.read_model_description(str(path))
+    unzipdir, md = extracted(path)
     vr = {v.name: v.valueReference for v in md.modelVariables}
     log = []
-    fmu = FMU3Slave(guid=md.guid, unzipDirectory=fmpy.extract(str(path)),
+    fmu = FMU3Slave(guid=md.guid, unzipDirectory=unzipdir,
                     modelIdentifier=md.coSimulation.modelIdentifier, instanceName=which)
     fmu.instantiate(loggingOn=False, logMessage=lambda _e, _s, _c, m: log.append(m.decode(errors="replace")))
     try:

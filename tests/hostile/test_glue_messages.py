@@ -13,6 +13,7 @@ import conformance_support as cs
 import controller_helpers as ch
 import fmi3_support as f3
 from conformance_support import CO_SIMULATION, ERROR, WARNING
+from fmi_raw import extracted
 
 NOT_UTF8 = b"pend\xff\xfeulum"
 LOSSY = "pend\ufffd\ufffdulum"  # what the message shows of it
@@ -108,7 +109,7 @@ LOG_MESSAGE = ctypes.CFUNCTYPE(None, c_void_p, ctypes.c_int, c_char_p, c_char_p)
 
 
 def fmi3_library():
-    unzipdir, md = f3.extracted(f3.PLANT_FMU3)
+    unzipdir, md = extracted(f3.PLANT_FMU3)
     name = md.coSimulation.modelIdentifier
     lib = ctypes.CDLL(f"{unzipdir}/binaries/x86_64-linux/{name}.so")
     lib.fmi3InstantiateCoSimulation.restype = c_void_p

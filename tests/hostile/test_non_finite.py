@@ -12,7 +12,7 @@ import math
 import pytest
 
 import controller_helpers as ch
-from fmi_raw import DISCARD, ERROR, OK, Plant, status_of
+from fmi_raw import DISCARD, ERROR, OK, Plant, extracted, status_of
 
 # Plant parameters at which the linearization (A_i_j, B_i) or a derivative overflows or
 # becomes NaN, although each value alone passes the setter's range check.
@@ -111,12 +111,11 @@ def fmi3_instance(name):
     variables by name."""
     from pathlib import Path
 
-    import fmpy
     from fmpy.fmi3 import FMU3Slave
 
     path = Path(__file__).resolve().parents[2] / "dist" / "fmi3" / f"{name}.fmu"
-    md = fmpy.read_model_description(str(path))
-    fmu = FMU3Slave(guid=md.guid, unzipDirectory=fmpy.extract(str(path)),
+    unzipdir, md = extracted(path)
+    fmu = FMU3Slave(guid=md.guid, unzipDirectory=unzipdir,
                     modelIdentifier=md.coSimulation.modelIdentifier, instanceName="hostile")
     fmu.instantiate(loggingOn=False)
     fmu.enterInitializationMode(startTime=0.0)

@@ -20,6 +20,7 @@ from fmpy.fmi2 import fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFreeMemoryTYPE
 from fmpy.fmi3 import FMU3Slave
 
 import fmpy_logger_proxy
+from fmi_raw import extracted
 
 ROOT = Path(__file__).resolve().parents[2]
 FMUS = {"plant": "RotaryInvertedPendulum", "controller": "StateFeedbackController"}
@@ -114,8 +115,7 @@ def run(fmu, standard, configuration, name):
     """For each hostile value of one parameter in a configuration: (value, where it stopped: 'set', 'init', 'step'
     or None, the status, the log, the non-finite outputs read behind OK)."""
     path = fmu_path(fmu, standard)
-    md = fmpy.read_model_description(str(path))
-    unzipdir = fmpy.extract(str(path))
+    unzipdir, md = extracted(path)
     reals = [v.name for v in md.modelVariables if v.type in ("Real", "Float64")
              and v.causality in ("output", "calculatedParameter")]
     inputs = [v.name for v in md.modelVariables if v.type in ("Real", "Float64") and v.causality == "input"]
