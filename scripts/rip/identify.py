@@ -16,7 +16,6 @@ perturbed runs of one Jacobian in one call of the native engine. The fmpy engine
 same FMI calls and gives the same numbers bit for bit.
 """
 
-import json
 import math
 from dataclasses import dataclass, field
 from numbers import Integral

@@ -409,7 +409,7 @@ def single_report(run, out, command=None, warnings=()):
                "qp_iterations, qp_solve_time; the times are wall-clock on the machine that ran it).", ""] + qp + [""]
     md += ["## Metric definitions", ""] + [f"- {d}" for d in definitions([run])] + [""]
     md += ["## Figures", ""] + [f"![{name}]({name})\n" for name in figs]
-    md += ["## Files", "", f"- `metrics.csv`: the settings, the gain and every metric",
+    md += ["## Files", "", "- `metrics.csv`: the settings, the gain and every metric",
            f"- `trajectory_{run.stem}.csv`: every output of both FMUs at every communication point"
            + (" up to the refused step" if run.error else ""), ""]
     (out / "report.md").write_text("\n".join(md))
