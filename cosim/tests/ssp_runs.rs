@@ -54,10 +54,18 @@ fn edited_ssp(entry: &str, edit: impl Fn(String) -> String, drop: &[&str]) -> Pa
     out
 }
 
-fn load_error(path: &Path) -> String {
-    match System::from_ssp(path) {
-        Ok(_) => panic!("{} loaded", path.display()),
+/// The project's SSP with its SystemStructure.ssd edited (and the entries in
+/// `drop` left out) is refused, with a message that holds each of `expected`.
+fn refused(edit: impl Fn(String) -> String, drop: &[&str], expected: &[&str]) {
+    let ssp = edited_ssp("SystemStructure.ssd", edit, drop);
+    let loaded = System::from_ssp(&ssp);
+    std::fs::remove_file(&ssp).ok();
+    let message = match loaded {
+        Ok(_) => panic!("the edited SSP loaded"),
         Err(e) => e.to_string(),
+    };
+    for part in expected {
+        assert!(message.contains(part), "{part:?} not in: {message}");
     }
 }
 
@@ -331,25 +339,20 @@ fn bad_parameters_name_the_component_and_variable() {
 
 #[test]
 fn a_missing_fmu_is_named_with_its_component() {
-    let ssp = edited_ssp(
-        "SystemStructure.ssd",
+    refused(
         |s| s,
         &["resources/StateFeedbackController.fmu"],
+        &[
+            "component controller",
+            "StateFeedbackController.fmu is missing",
+        ],
     );
-    let message = load_error(&ssp);
-    assert!(
-        message.contains("component controller")
-            && message.contains("StateFeedbackController.fmu is missing"),
-        "{message}"
-    );
-    std::fs::remove_file(ssp).ok();
 }
 
 #[test]
 fn an_unknown_connector_is_named() {
     // In a connection only.
-    let ssp = edited_ssp(
-        "SystemStructure.ssd",
+    refused(
         |s| {
             s.replace(
                 "endElement=\"controller\" endConnector=\"omega2\"",
@@ -357,20 +360,13 @@ fn an_unknown_connector_is_named() {
             )
         },
         &[],
+        &[
+            "connection plant.omega2 -> controller.omega3",
+            "controller has no connector omega3",
+        ],
     );
-    let message = load_error(&ssp);
-    assert!(
-        message.contains("connection plant.omega2 -> controller.omega3"),
-        "{message}"
-    );
-    assert!(
-        message.contains("controller has no connector omega3"),
-        "{message}"
-    );
-    std::fs::remove_file(ssp).ok();
     // Declared in the SSD but not in the FMU.
-    let ssp = edited_ssp(
-        "SystemStructure.ssd",
+    refused(
         |s| {
             s.replace(
                 "<ssd:Connector name=\"energy\"",
@@ -378,14 +374,8 @@ fn an_unknown_connector_is_named() {
             )
         },
         &[],
+        &["component plant, connector power", "has no such variable"],
     );
-    let message = load_error(&ssp);
-    assert!(
-        message.contains("component plant, connector power"),
-        "{message}"
-    );
-    assert!(message.contains("has no such variable"), "{message}");
-    std::fs::remove_file(ssp).ok();
 }
 
 /// The text of `entry` with the type element of one connector replaced.
@@ -396,57 +386,35 @@ fn retyped(ssd: &str, connector: &str, new_type: &str) -> String {
     format!("{}{new_type}{}", &ssd[..start], &ssd[end..])
 }
 
+const PLANT_U: &str = "<ssd:Connector name=\"u\" kind=\"input\"";
+const CONTROLLER_U: &str = "<ssd:Connector name=\"u\" kind=\"output\"";
+
 #[test]
 fn a_type_mismatch_is_named() {
     // In a connection: plant.u declared an Integer, fed by controller.u, a Real.
-    let ssp = edited_ssp(
-        "SystemStructure.ssd",
-        |s| {
-            retyped(
-                &s,
-                "<ssd:Connector name=\"u\" kind=\"input\"",
-                "<ssc:Integer/>",
-            )
-        },
+    refused(
+        |s| retyped(&s, PLANT_U, "<ssc:Integer/>"),
         &[],
+        &[
+            "connection controller.u -> plant.u",
+            "type mismatch: Real output into Integer input",
+        ],
     );
-    let message = load_error(&ssp);
-    assert!(
-        message.contains("connection controller.u -> plant.u"),
-        "{message}"
-    );
-    assert!(
-        message.contains("type mismatch: Real output into Integer input"),
-        "{message}"
-    );
-    std::fs::remove_file(ssp).ok();
     // Between the SSD and the FMU: both ends Integer in the SSD, Real in the FMUs.
-    let ssp = edited_ssp(
-        "SystemStructure.ssd",
+    refused(
         |s| {
-            let s = retyped(
-                &s,
-                "<ssd:Connector name=\"u\" kind=\"input\"",
-                "<ssc:Integer/>",
-            );
             retyped(
-                &s,
-                "<ssd:Connector name=\"u\" kind=\"output\"",
+                &retyped(&s, PLANT_U, "<ssc:Integer/>"),
+                CONTROLLER_U,
                 "<ssc:Integer/>",
             )
         },
         &[],
+        &[
+            "component plant, connector u",
+            "type mismatch: Integer in the SSD, Real in the FMU",
+        ],
     );
-    let message = load_error(&ssp);
-    assert!(
-        message.contains("component plant, connector u"),
-        "{message}"
-    );
-    assert!(
-        message.contains("type mismatch: Integer in the SSD, Real in the FMU"),
-        "{message}"
-    );
-    std::fs::remove_file(ssp).ok();
 }
 
 #[test]
