@@ -201,6 +201,20 @@ def test_cli_writes_whole_number_outputs_as_whole_numbers():
     for line in lines[1:]:
         time, mode, status, u = line.split(",")
         assert (mode, status) == ("1", "0") and "." in u and "." in time
+    assert "3 rows of 3 variables" in done.stderr
+
+
+def test_cli_counts_one_row_and_one_variable_in_the_singular():
+    def run(*args):
+        return subprocess.run([str(CLI), "run", str(ssp.SSP), "--stop-time", "0.001", "--step", "1e-3", "--record",
+                               "controller.u", *args], capture_output=True, text=True, check=False)
+
+    done = run()
+    assert done.returncode == 0, done.stderr
+    assert "cosim: 2 rows of 1 variable to standard output" in done.stderr, done.stderr
+    done = run("--set", "plant.omega2_0=1e150")  # the first step fails: the start is the one row written
+    assert done.returncode == 1 and "fmi2Discard" in done.stderr, done.stderr
+    assert "cosim: 1 row of 1 variable to standard output" in done.stderr, done.stderr
 
 
 def test_cli_errors_name_the_component_and_variable(tmp_path):

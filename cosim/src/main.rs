@@ -140,10 +140,16 @@ fn run(
         }
     };
     let simulated = run.recording.time.last().copied().unwrap_or(start_time) - start_time;
+    // A run that fails in its first step has recorded one row, its start.
+    let (rows, columns) = (run.recording.rows(), run.recording.columns.len());
     eprintln!(
-        "cosim: {} rows of {} variables to {written}; {simulated} s simulated in {:.3} ms ({ordering})",
-        run.recording.rows(),
-        run.recording.columns.len(),
+        "cosim: {rows} {} of {columns} {} to {written}; {simulated} s simulated in {:.3} ms ({ordering})",
+        if rows == 1 { "row" } else { "rows" },
+        if columns == 1 {
+            "variable"
+        } else {
+            "variables"
+        },
         elapsed * 1e3
     );
     match error {
