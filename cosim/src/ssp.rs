@@ -558,16 +558,21 @@ mod raw {
     pub struct Parameter {
         #[serde(rename = "@name")]
         pub name: String,
-        #[serde(rename = "Real")]
-        real: Option<Typed>,
-        #[serde(rename = "Integer")]
-        integer: Option<Typed>,
-        #[serde(rename = "Boolean")]
-        boolean: Option<Typed>,
-        #[serde(rename = "Enumeration")]
-        enumeration: Option<Typed>,
-        #[serde(rename = "String")]
-        string: Option<Typed>,
+        /// Its child elements: one value, and what else it may hold (annotations).
+        #[serde(rename = "$value", default)]
+        elements: Vec<ParameterChild>,
+    }
+
+    /// A child of a Parameter, by its element name.
+    #[derive(Deserialize, Clone)]
+    enum ParameterChild {
+        Real(Typed),
+        Integer(Typed),
+        Boolean(Typed),
+        Enumeration(Typed),
+        String(Typed),
+        #[serde(other)]
+        Other,
     }
 
     #[derive(Deserialize, Clone)]
@@ -576,35 +581,65 @@ mod raw {
         value: String,
     }
 
+    impl ParameterChild {
+        fn kind(&self) -> Option<&'static str> {
+            match self {
+                ParameterChild::Real(_) => Some("Real"),
+                ParameterChild::Integer(_) => Some("Integer"),
+                ParameterChild::Boolean(_) => Some("Boolean"),
+                ParameterChild::Enumeration(_) => Some("Enumeration"),
+                ParameterChild::String(_) => Some("String"),
+                ParameterChild::Other => None,
+            }
+        }
+    }
+
     impl Parameter {
         pub fn value(&self) -> Result<super::Value, String> {
             use super::Value;
-            match (
-                &self.real,
-                &self.integer,
-                &self.boolean,
-                &self.enumeration,
-                &self.string,
-            ) {
-                (Some(t), ..) => t
+            let values: Vec<&ParameterChild> = self
+                .elements
+                .iter()
+                .filter(|e| e.kind().is_some())
+                .collect();
+            let element = match values.as_slice() {
+                [one] => *one,
+                [] => {
+                    return Err(
+                        "no value element (Real, Integer, Boolean, Enumeration or String)".into(),
+                    );
+                }
+                more => {
+                    let kinds: Vec<&str> = more.iter().filter_map(|e| e.kind()).collect();
+                    return Err(format!(
+                        "{} value elements ({}): a parameter has one",
+                        more.len(),
+                        kinds.join(", ")
+                    ));
+                }
+            };
+            match element {
+                ParameterChild::Real(t) => t
                     .value
                     .trim()
                     .parse::<f64>()
                     .map(Value::Real)
                     .map_err(|_| format!("Real value {:?} is not a number", t.value)),
-                (_, Some(t), ..) => t
+                ParameterChild::Integer(t) => t
                     .value
                     .trim()
                     .parse::<i64>()
                     .map(Value::Integer)
                     .map_err(|_| format!("Integer value {:?} is not an integer", t.value)),
-                (_, _, Some(t), ..) => match t.value.trim() {
+                ParameterChild::Boolean(t) => match t.value.trim() {
                     "true" | "1" => Ok(Value::Boolean(true)),
                     "false" | "0" => Ok(Value::Boolean(false)),
                     other => Err(format!("Boolean value {other:?} is not true or false")),
                 },
-                (_, _, _, Some(t), _) | (.., Some(t)) => Ok(Value::Text(t.value.clone())),
-                _ => Err("no value element (Real, Integer, Boolean, Enumeration or String)".into()),
+                ParameterChild::Enumeration(t) | ParameterChild::String(t) => {
+                    Ok(Value::Text(t.value.clone()))
+                }
+                ParameterChild::Other => unreachable!("filtered out above"),
             }
         }
     }
@@ -650,6 +685,34 @@ mod tests {
         let bad = SSV.replace("plant.m1", "m1");
         let e = parse_parameter_set(&bad, "P.ssv").unwrap_err().to_string();
         assert!(e.contains("component.variable"), "{e}");
+    }
+
+    #[test]
+    fn a_parameter_has_one_value_element() {
+        let m1 = r#"<ssv:Real value="0.056" unit="kg"/>"#;
+        let two = SSV.replace(m1, &format!("{m1}<ssv:Integer value=\"1\"/>"));
+        let e = parse_parameter_set(&two, "P.ssv").unwrap_err().to_string();
+        assert!(
+            e.contains("plant.m1") && e.contains("2 value elements (Real, Integer)"),
+            "{e}"
+        );
+        let none = SSV.replace(m1, "");
+        let e = parse_parameter_set(&none, "P.ssv").unwrap_err().to_string();
+        assert!(
+            e.contains("plant.m1") && e.contains("no value element"),
+            "{e}"
+        );
+        // Annotations and comments beside the value are read past.
+        let annotated = SSV.replace(
+            m1,
+            &format!(
+                "<!-- measured --><ssc:Annotations><ssc:Annotation type=\"x\"/></ssc:Annotations>{m1}"
+            ),
+        );
+        assert_eq!(
+            parse_parameter_set(&annotated, "P.ssv").unwrap(),
+            parse_parameter_set(SSV, "P.ssv").unwrap()
+        );
     }
 
     #[test]
