@@ -86,18 +86,11 @@ fn a_thousand_lifecycles_leak_nothing() {
         leaks.allocations.iter().min().unwrap(),
         leaks.allocations.iter().max().unwrap(),
     );
+    let steps = STEPS + STEPS - SNAPSHOT;
+    let allocations = format!("{min}..={max}");
     println!(
-        "plant: an instance with one snapshot holds {} bytes in {} blocks; {CYCLES} cycles \
-         of {} steps each; warm-up kept {} bytes in {} blocks (the host's buffer of {} bytes); \
-         then live bytes and blocks back to the baseline after every cycle; {min}..={max} \
-         allocations per cycle; serialized state {} bytes",
-        leaks.instance_with_a_state.0,
-        leaks.instance_with_a_state.1,
-        STEPS + STEPS - SNAPSHOT,
-        leaks.warm_up.0,
-        leaks.warm_up.1,
-        buffer.capacity(),
-        buffer.len(),
+        "{}",
+        leaks.summary("plant", CYCLES, steps, &buffer, &allocations)
     );
 }
 

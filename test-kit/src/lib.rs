@@ -509,6 +509,34 @@ pub struct Leaks {
     pub allocations: Vec<u64>,
 }
 
+impl Leaks {
+    /// The report of a run of [`lifecycles_leak_nothing`] on `model`: `cycles` cycles of
+    /// `steps` steps each, the host's snapshot buffer (its capacity is what the warm-up
+    /// kept for it, its length the serialized state), and the allocations per cycle
+    /// (`allocations`, as the test words them).
+    pub fn summary(
+        &self,
+        model: &str,
+        cycles: usize,
+        steps: usize,
+        buffer: &Vec<u8>,
+        allocations: &str,
+    ) -> String {
+        format!(
+            "{model}: an instance with one snapshot holds {} bytes in {} blocks; {cycles} cycles \
+             of {steps} steps each; warm-up kept {} bytes in {} blocks (the host's buffer of {} \
+             bytes); then live bytes and blocks back to the baseline after every cycle; \
+             allocations per cycle: {allocations}; serialized state {} bytes",
+            self.instance_with_a_state.0,
+            self.instance_with_a_state.1,
+            self.warm_up.0,
+            self.warm_up.1,
+            buffer.capacity(),
+            buffer.len(),
+        )
+    }
+}
+
 /// Runs `cycle(i)` for `i` in `0..cycles`: each a full lifecycle that returns the
 /// outputs it reached directly and again from a deserialized snapshot. Asserts that,
 /// after the warm-up (cycle 0), the thread's live bytes and blocks are back at their
