@@ -9,6 +9,8 @@ off (loggingOn = false), in a child process.
 
 from ctypes import byref, c_double
 
+import pytest
+
 import controller_helpers as ch
 import conformance_support as cs
 import fmi3_support as f3
@@ -27,13 +29,6 @@ def controller_step_over_a_sample_instant():
         return status, list(c.messages)
     finally:
         c.free()
-
-
-def test_fmi2_a_warning_of_do_step_is_logged_with_logging_off(child):
-    status, messages = child(controller_step_over_a_sample_instant)
-    assert status == WARNING
-    assert [(m[0], m[1]) for m in messages] == [(WARNING, CATEGORY[WARNING])], messages
-    assert "steps over the sample instant" in messages[0][2]
 
 
 def out_args():
@@ -56,13 +51,6 @@ def fmi3_step_raw():
     return int(status), log
 
 
-def test_fmi3_a_warning_of_do_step_is_logged_with_logging_off(child):
-    status, messages = child(fmi3_step_raw)
-    assert status == WARNING
-    assert [(m[0], m[1]) for m in messages] == [(WARNING, CATEGORY[WARNING])], messages
-    assert "steps over the sample instant" in messages[0][2]
-
-
 def plant_discarded_step():
     plant = Plant(logging_on=False)
     plant.initialize()
@@ -72,11 +60,16 @@ def plant_discarded_step():
     return status, list(plant.log.messages)
 
 
-def test_fmi2_a_discarded_step_is_logged_with_logging_off(child):
-    status, messages = child(plant_discarded_step)
-    assert status == DISCARD
-    assert [(m[0], m[1]) for m in messages] == [(DISCARD, CATEGORY[DISCARD])], messages
-    assert "fmi2DoStep" in messages[0][2]
+@pytest.mark.parametrize("case, status, text", [
+    (controller_step_over_a_sample_instant, WARNING, "steps over the sample instant"),
+    (fmi3_step_raw, WARNING, "steps over the sample instant"),
+    (plant_discarded_step, DISCARD, "fmi2DoStep"),
+], ids=["fmi2 warning of doStep", "fmi3 warning of doStep", "fmi2 discarded step"])
+def test_a_warning_or_discard_of_a_step_is_logged_once_in_its_category_with_logging_off(child, case, status, text):
+    got, messages = child(case)
+    assert got == status
+    assert [(m[0], m[1]) for m in messages] == [(status, CATEGORY[status])], messages
+    assert text in messages[0][2]
 
 
 def plant_status_kind_not_provided():
