@@ -46,6 +46,7 @@ def _child_main(function, args, env, scratch, report):
     global _report
     _report = report
     os.environ.update(env)
+    os.environ["TMPDIR"] = scratch  # the C and Rust code it calls too
     tempfile.tempdir = scratch
     try:
         result = function(*args)
