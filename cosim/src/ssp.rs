@@ -582,13 +582,14 @@ mod raw {
     }
 
     impl ParameterChild {
-        fn kind(&self) -> Option<&'static str> {
+        /// A value element's kind and its value; None for anything else.
+        fn typed(&self) -> Option<(&'static str, &Typed)> {
             match self {
-                ParameterChild::Real(_) => Some("Real"),
-                ParameterChild::Integer(_) => Some("Integer"),
-                ParameterChild::Boolean(_) => Some("Boolean"),
-                ParameterChild::Enumeration(_) => Some("Enumeration"),
-                ParameterChild::String(_) => Some("String"),
+                ParameterChild::Real(t) => Some(("Real", t)),
+                ParameterChild::Integer(t) => Some(("Integer", t)),
+                ParameterChild::Boolean(t) => Some(("Boolean", t)),
+                ParameterChild::Enumeration(t) => Some(("Enumeration", t)),
+                ParameterChild::String(t) => Some(("String", t)),
                 ParameterChild::Other => None,
             }
         }
@@ -597,12 +598,12 @@ mod raw {
     impl Parameter {
         pub fn value(&self) -> Result<super::Value, String> {
             use super::Value;
-            let values: Vec<&ParameterChild> = self
+            let values: Vec<(&str, &Typed)> = self
                 .elements
                 .iter()
-                .filter(|e| e.kind().is_some())
+                .filter_map(ParameterChild::typed)
                 .collect();
-            let element = match values.as_slice() {
+            let (kind, t) = match values.as_slice() {
                 [one] => *one,
                 [] => {
                     return Err(
@@ -610,7 +611,7 @@ mod raw {
                     );
                 }
                 more => {
-                    let kinds: Vec<&str> = more.iter().filter_map(|e| e.kind()).collect();
+                    let kinds: Vec<&str> = more.iter().map(|(kind, _)| *kind).collect();
                     return Err(format!(
                         "{} value elements ({}): a parameter has one",
                         more.len(),
@@ -618,28 +619,26 @@ mod raw {
                     ));
                 }
             };
-            match element {
-                ParameterChild::Real(t) => t
+            match kind {
+                "Real" => t
                     .value
                     .trim()
                     .parse::<f64>()
                     .map(Value::Real)
                     .map_err(|_| format!("Real value {:?} is not a number", t.value)),
-                ParameterChild::Integer(t) => t
+                "Integer" => t
                     .value
                     .trim()
                     .parse::<i64>()
                     .map(Value::Integer)
                     .map_err(|_| format!("Integer value {:?} is not an integer", t.value)),
-                ParameterChild::Boolean(t) => match t.value.trim() {
+                "Boolean" => match t.value.trim() {
                     "true" | "1" => Ok(Value::Boolean(true)),
                     "false" | "0" => Ok(Value::Boolean(false)),
                     other => Err(format!("Boolean value {other:?} is not true or false")),
                 },
-                ParameterChild::Enumeration(t) | ParameterChild::String(t) => {
-                    Ok(Value::Text(t.value.clone()))
-                }
-                ParameterChild::Other => unreachable!("filtered out above"),
+                // Enumeration (an item name) and String are passed on as text.
+                _ => Ok(Value::Text(t.value.clone())),
             }
         }
     }

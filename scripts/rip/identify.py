@@ -665,7 +665,7 @@ examples:
 def _parser(command):
     import argparse
 
-    from .sweep import worker_count
+    from .sweep import whole_number
 
     descriptions = {
         "identify": "Fit plant parameters to measured runs by nonlinear least squares on the plant FMU.",
@@ -706,7 +706,7 @@ def _parser(command):
                        help="a plant parameter to fit (repeatable), e.g. tau_c1 or J2=0.0002:0:0.01")
         p.add_argument("--fit-initial-state", action="store_true",
                        help="fit each run's initial state too (default: the first sample's angles, at rest)")
-        p.add_argument("--max-evaluations", type=lambda text: worker_count(text, "must be a whole number >= 1"),
+        p.add_argument("--max-evaluations", type=lambda text: whole_number(text, "must be a whole number >= 1"),
                        default=200,
                        help="limit of the optimizer (default 200)")
     return p

@@ -180,6 +180,14 @@ def ssv_document(name, description, plant, controller):
     return etree.tostring(root, xml_declaration=True, encoding="UTF-8", pretty_print=True)
 
 
+# The SSV value kinds a rig file may use: how each is read, and what its text must be.
+SSV_KINDS = {
+    "Real": (float, "a number"),
+    "Integer": (int, "a whole number"),
+    "Boolean": (lambda s: {"true": True, "false": False}[s], "true or false"),
+}
+
+
 def read_ssv(path):
     """(plant values, controller values) of a parameter set written by ssv_document (or by hand:
     Real, Integer and Boolean values named plant.X or controller.X)."""
@@ -203,8 +211,7 @@ def read_ssv(path):
             raise ValueError(f"rig {path}: parameter {name!r} must hold one Real, Integer or Boolean value, "
                              f"not {len(values)} elements")
         kind, text = etree.QName(values[0]).localname, values[0].get("value")
-        read = {"Real": float, "Integer": int, "Boolean": lambda s: {"true": True, "false": False}[s]}.get(kind)
-        what = {"Real": "a number", "Integer": "a whole number", "Boolean": "true or false"}.get(kind)
+        read, what = SSV_KINDS.get(kind, (None, None))
         if read is None:
             raise ValueError(f"rig {path}: parameter {name!r} has a {kind} value; only Real, Integer and Boolean "
                              f"values are read")

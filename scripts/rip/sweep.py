@@ -138,8 +138,8 @@ def default_batch_size(n_points, n_workers):
     return max(1, min(100, math.ceil(n_points / (16 * max(1, n_workers)))))
 
 
-def worker_count(text, why="a LocalCluster needs at least 1 worker"):
-    """argparse type of --workers: a whole number >= 1 (a LocalCluster of 0 workers waits for ever)."""
+def whole_number(text, why):
+    """`text` as a whole number >= 1, for argparse; `why` says what a smaller one would mean."""
     import argparse
 
     try:
@@ -151,9 +151,14 @@ def worker_count(text, why="a LocalCluster needs at least 1 worker"):
     return value
 
 
+def worker_count(text):
+    """argparse type of --workers (a LocalCluster of 0 workers waits for ever)."""
+    return whole_number(text, "a LocalCluster needs at least 1 worker")
+
+
 def thread_count(text):
-    """argparse type of --threads: a whole number >= 1."""
-    return worker_count(text, "a task runs on at least 1 thread")
+    """argparse type of --threads."""
+    return whole_number(text, "a task runs on at least 1 thread")
 
 
 def cores():
