@@ -332,13 +332,9 @@ impl<M: Model> Instance<M> {
     /// not a finite number (finite inputs can still overflow the model: u = 1e308 makes the
     /// accelerations infinite), with the inputs that drove it. Parameters keep their own values
     /// (u_sat = INF means no limit).
-    #[inline]
+    #[cold]
     fn non_finite(&self, vrs: &[u32]) -> Option<String> {
-        let finite = |vr: u32| match self.state.values.get(vr as usize) {
-            Value::Float64(x) => x.is_finite(),
-            Value::Float32(x) => x.is_finite(),
-            _ => true,
-        };
+        let finite = |vr: u32| self.state.values.get(vr as usize).is_finite();
         if vrs
             .iter()
             .all(|&vr| !self.access[vr as usize].calculated || finite(vr))
@@ -428,11 +424,19 @@ impl<M: Model> Instance<M> {
         if calculated && let Err(status) = self.refresh_for(function, Some(vrs)) {
             return status;
         }
-        if calculated && let Some(message) = self.non_finite(vrs) {
-            return self.fail(Status::Error, &format!("{function}: {message}"));
-        }
+        // One pass copies the values and sees whether each is finite; the
+        // rare case of one that is not looks again at which (a parameter may be INF).
+        let mut finite = true;
         for (slot, &vr) in out.iter_mut().zip(vrs) {
-            *slot = convert(self.state.values.get(vr as usize));
+            let value = self.state.values.get(vr as usize);
+            finite &= value.is_finite();
+            *slot = convert(value);
+        }
+        if calculated
+            && !finite
+            && let Some(message) = self.non_finite(vrs)
+        {
+            return self.fail(Status::Error, &format!("{function}: {message}"));
         }
         Status::Ok
     }

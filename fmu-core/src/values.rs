@@ -42,6 +42,16 @@ impl Value {
                 | (Value::Boolean(_), Kind::Boolean { .. })
         )
     }
+
+    /// False for an infinite or NaN float; integers and booleans always are finite.
+    #[inline]
+    pub fn is_finite(self) -> bool {
+        match self {
+            Value::Float64(x) => x.is_finite(),
+            Value::Float32(x) => x.is_finite(),
+            _ => true,
+        }
+    }
 }
 
 /// The value of every variable of an instance, indexed by value reference.

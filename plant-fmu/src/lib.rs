@@ -336,24 +336,42 @@ impl Plant {
     /// energy, the encoder readings and the accelerations (one evaluation of the
     /// right-hand side) when `wanted` has them, and every one before the run
     /// starts. Says whether all of them are now current.
+    #[inline]
     fn update(&mut self, v: &mut Values, wanted: Costly) -> Result<bool, String> {
-        if !self.initialized {
-            self.show_start(v)?;
-        }
         let wanted = if self.initialized {
             wanted
         } else {
+            self.show_start(v)?;
             Costly::ALL
         };
-        let u = self.realism.applied_voltage(v.real(Var::u));
-        let p = &self.params;
         for (var, x) in STATE_VARS.iter().zip(self.x.iter()) {
             v.set_real(*var, *x);
         }
-        if wanted.motor {
-            v.set_real(Var::current, p.motor_current(self.x[2], u));
-            v.set_real(Var::tau1, p.motor_torque(self.x[2], u));
-            v.set_real(Var::u_applied, u);
+        // Out of line: a master that reads only the state (the closed loop
+        // does, after every step) does not pay for the rest.
+        if wanted == Costly::NONE {
+            Ok(false)
+        } else {
+            Ok(self.update_costly(v, wanted))
+        }
+    }
+
+    /// The outputs of `wanted` besides the state; whether all of them are now current.
+    #[inline(never)]
+    fn update_costly(&mut self, v: &mut Values, wanted: Costly) -> bool {
+        let p = &self.params;
+        if wanted.motor || wanted.accelerations {
+            let u = self.realism.applied_voltage(v.real(Var::u));
+            if wanted.motor {
+                v.set_real(Var::current, p.motor_current(self.x[2], u));
+                v.set_real(Var::tau1, p.motor_torque(self.x[2], u));
+                v.set_real(Var::u_applied, u);
+            }
+            if wanted.accelerations {
+                let dx = self.rhs(u, v.real(Var::tau_dist))(&self.x);
+                v.set_real(Var::alpha1, dx[2]);
+                v.set_real(Var::alpha2, dx[3]);
+            }
         }
         if wanted.energy {
             v.set_real(Var::energy, p.energy(&self.x));
@@ -363,12 +381,7 @@ impl Plant {
             v.set_real(Var::theta1_meas, self.realism.measure(self.x[0], 0, sample));
             v.set_real(Var::theta2_meas, self.realism.measure(self.x[1], 1, sample));
         }
-        if wanted.accelerations {
-            let dx = self.rhs(u, v.real(Var::tau_dist))(&self.x);
-            v.set_real(Var::alpha1, dx[2]);
-            v.set_real(Var::alpha2, dx[3]);
-        }
-        Ok(wanted.motor && wanted.energy && wanted.measured && wanted.accelerations)
+        wanted == Costly::ALL
     }
 
     /// Before the run starts, the outputs show the initial state for the current
@@ -487,7 +500,7 @@ impl Plant {
 }
 
 /// The outputs that cost more than a copy, each computed only when read.
-#[derive(Clone, Copy)]
+#[derive(Clone, Copy, PartialEq)]
 struct Costly {
     /// current, tau1, u_applied: the amplifier limit and a division.
     motor: bool,
@@ -505,6 +518,12 @@ impl Costly {
         measured: true,
         accelerations: true,
     };
+    const NONE: Costly = Costly {
+        motor: false,
+        energy: false,
+        measured: false,
+        accelerations: false,
+    };
 
     /// Those among the value references `vrs`.
     fn among(vrs: &[u32]) -> Costly {
@@ -516,12 +535,7 @@ impl Costly {
         const THETA2_MEAS: u32 = Var::theta2_meas as u32;
         const ALPHA1: u32 = Var::alpha1 as u32;
         const ALPHA2: u32 = Var::alpha2 as u32;
-        let mut costly = Costly {
-            motor: false,
-            energy: false,
-            measured: false,
-            accelerations: false,
-        };
+        let mut costly = Costly::NONE;
         for &vr in vrs {
             match vr {
                 CURRENT | TAU1 | U_APPLIED => costly.motor = true,
