@@ -56,6 +56,14 @@ def test_a_mistyped_value_names_the_variable_and_the_type(tmp_path, capsys):
     assert code == 1 and "plant.m2 = 'abc'" in err and "Real" in err and "number" in err
 
 
+@pytest.mark.parametrize("value, why", [("1e400", "is beyond the range of a double"),
+                                        ("-1e400", "is beyond the range of a double"),
+                                        ("1e-400", "is below the smallest double")])
+def test_a_number_beyond_a_double_is_refused_as_written(capsys, value, why):
+    err = _refused(capsys, "--design", "dlqr", "--set", f"plant.m2={value}")
+    assert f"--set 'plant.m2={value}': {value} {why}" in err, err
+
+
 def test_a_plant_the_design_model_does_not_share_is_stated(tmp_path, capsys):
     code, md, _ = _run(tmp_path, "--design", "dlqr", "--set", "plant.m2=0.05", "--stop-time", "0.5")
     out = capsys.readouterr().out

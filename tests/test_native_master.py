@@ -230,6 +230,12 @@ def test_cli_errors_name_the_component_and_variable(tmp_path):
     assert done.returncode == 1 and "gauss-seidel, jacobi, jacobi-ivp" in done.stderr
     done = run("--record", "plant.theta9")
     assert done.returncode == 1 and "plant.theta9" in done.stderr
+    # A number beyond a double's range is refused as written, not set as inf or 0.
+    done = run("--set", "plant.m2=1e400")
+    assert done.returncode == 1 and "plant.m2=1e400" in done.stderr, done.stderr
+    assert "1e400 is beyond the range of a double" in done.stderr, done.stderr
+    done = run("--set", "plant.b1=1e-400")
+    assert done.returncode == 1 and "1e-400 is below the smallest double" in done.stderr, done.stderr
 
 
 def test_a_refused_step_stops_the_run_and_keeps_the_data(loop, tmp_path):

@@ -97,7 +97,7 @@ fn run(
         parameters.push(Parameter {
             component: component.to_owned(),
             variable: variable.to_owned(),
-            value: Value::parse(value),
+            value: Value::parse(value).map_err(|why| format!("--set {assignment:?}: {why}"))?,
         });
     }
     let system = System::from_ssp(&ssp).map_err(|e| e.to_string())?;

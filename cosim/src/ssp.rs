@@ -34,17 +34,45 @@ impl Value {
     }
 
     /// A value typed as written on a command line (`50`, `1e-3`, `true`, `dlqr`):
-    /// the FMU variable's type decides its meaning when it is set.
-    pub fn parse(text: &str) -> Value {
-        if let Ok(i) = text.parse::<i64>() {
+    /// the FMU variable's type decides its meaning when it is set. A number
+    /// beyond a double's range is refused rather than set as inf or 0.
+    pub fn parse(text: &str) -> Result<Value, String> {
+        Ok(if let Ok(i) = text.parse::<i64>() {
             Value::Integer(i)
         } else if let Ok(x) = text.parse::<f64>() {
+            if let Some(why) = out_of_range(text, x) {
+                return Err(why);
+            }
             Value::Real(x)
         } else if text == "true" || text == "false" {
             Value::Boolean(text == "true")
         } else {
             Value::Text(text.to_owned())
-        }
+        })
+    }
+}
+
+/// Why the number `text`, read as `x`, is not the number written: it overflows
+/// to inf (inf itself is written `inf`) or underflows to 0.
+fn out_of_range(text: &str, x: f64) -> Option<String> {
+    let written_inf = text
+        .trim_start_matches(['+', '-'])
+        .get(..3)
+        .is_some_and(|s| s.eq_ignore_ascii_case("inf"));
+    let mantissa = text.split(['e', 'E']).next().unwrap_or(text);
+    let nonzero = mantissa.chars().any(|c| ('1'..='9').contains(&c));
+    if x.is_infinite() && !written_inf {
+        Some(format!(
+            "{text} is beyond the range of a double (at most {:e} in magnitude; inf is written inf)",
+            f64::MAX
+        ))
+    } else if x == 0.0 && nonzero {
+        Some(format!(
+            "{text} is below the smallest double ({:e}) and would be 0",
+            f64::from_bits(1)
+        ))
+    } else {
+        None
     }
 }
 
@@ -716,9 +744,23 @@ mod tests {
 
     #[test]
     fn command_line_values() {
-        assert_eq!(Value::parse("50"), Value::Integer(50));
-        assert_eq!(Value::parse("1e-3"), Value::Real(1e-3));
-        assert_eq!(Value::parse("true"), Value::Boolean(true));
-        assert_eq!(Value::parse("dlqr"), Value::Text("dlqr".into()));
+        assert_eq!(Value::parse("50"), Ok(Value::Integer(50)));
+        assert_eq!(Value::parse("1e-3"), Ok(Value::Real(1e-3)));
+        assert_eq!(Value::parse("true"), Ok(Value::Boolean(true)));
+        assert_eq!(Value::parse("dlqr"), Ok(Value::Text("dlqr".into())));
+        assert_eq!(Value::parse("-inf"), Ok(Value::Real(f64::NEG_INFINITY)));
+        assert_eq!(Value::parse("INF"), Ok(Value::Real(f64::INFINITY)));
+        assert_eq!(Value::parse("0e-400"), Ok(Value::Real(0.0)));
+        assert_eq!(Value::parse("5e-324"), Ok(Value::Real(f64::from_bits(1))));
+        let too_large = Value::parse("-1e400").unwrap_err();
+        assert!(
+            too_large.contains("-1e400 is beyond the range"),
+            "{too_large}"
+        );
+        let too_small = Value::parse("1e-400").unwrap_err();
+        assert!(
+            too_small.contains("1e-400 is below the smallest double"),
+            "{too_small}"
+        );
     }
 }

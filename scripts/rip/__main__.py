@@ -46,12 +46,22 @@ examples:
 
 
 def _value(text):
-    for convert in (int, float):
-        try:
-            return convert(text)
-        except ValueError:
-            pass
-    return {"true": True, "false": False}.get(text.lower(), text)
+    """A --set value: an integer, a number, true or false, or a text (the FMU variable's type
+    decides its meaning); a number beyond a double's range is refused rather than set as inf or 0."""
+    try:
+        return int(text)
+    except ValueError:
+        pass
+    try:
+        x = float(text)
+    except ValueError:
+        return {"true": True, "false": False}.get(text.lower(), text)
+    if math.isinf(x) and not text.strip().lstrip("+-").lower().startswith("inf"):
+        raise ValueError(f"{text} is beyond the range of a double "
+                         f"(at most {sys.float_info.max:.17g} in magnitude; inf is written inf)")
+    if x == 0 and any(c in "123456789" for c in re.split("[eE]", text)[0]):
+        raise ValueError(f"{text} is below the smallest double ({math.ulp(0.0):g}) and would be 0")
+    return x
 
 
 def _positive(text):
@@ -217,7 +227,10 @@ def parse_args(argv, prog="python -m rip"):
         fmu, dot, var = name.partition(".")
         if not sep or not dot or fmu not in ("plant", "controller"):
             p.error(f"--set {item!r}: expected plant.NAME=VALUE or controller.NAME=VALUE")
-        getattr(args, f"{fmu}_parameters")[var] = _value(value)
+        try:
+            getattr(args, f"{fmu}_parameters")[var] = _value(value)
+        except ValueError as e:
+            p.error(f"--set {item!r}: {e}")
     if args.sample_period is not None:
         args.controller_parameters["sample_period"] = args.sample_period
     if args.horizon is not None:
