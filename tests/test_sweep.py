@@ -172,7 +172,8 @@ def test_design_space_refuses_design_and_a_bad_scale(tmp_path, capsys, scale):
 
 
 @pytest.mark.parametrize("argv, message", [
-    (["--runs", "0"], "--runs 0: must be at least 1"),
+    (["--runs", "0"], "argument --runs: '0': a sweep has at least 1 run"),
+    (["--runs", "1.5"], "argument --runs: '1.5' is not a whole number"),
     (["--stop-time", "inf"], "--stop-time inf: stop_time = inf: must be a finite number of seconds"),
     (["--stop-time", "0.0105"], "--stop-time 0.0105: stop_time - start_time = 0.0105 is not a multiple of step"),
     (["--threads", "0"], "argument --threads: '0': a task runs on at least 1 thread"),
@@ -181,6 +182,27 @@ def test_the_sweep_benchmark_refuses_bad_options_before_it_runs(capsys, argv, me
     with pytest.raises(SystemExit) as e:
         rs.main(argv)
     assert e.value.code == 2 and message in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("alone, warned", [((4e-3, 4.1e-3), None), ((4e-3, 6e-3), "50 % slower")])
+def test_the_sweep_benchmark_measures_its_bound_before_and_after_and_says_if_it_moved(
+        monkeypatch, capsys, alone, warned):
+    """The bound is the mean of the FMUs alone measured just before and just after the sweep; a
+    machine whose speed changed between the two (here the second measurement made 50 % longer)
+    is said to have changed, since the percentage is then uncertain by as much."""
+    measured = iter(alone)
+    monkeypatch.setattr(rs, "fmus_alone_per_run", lambda points: next(measured))
+    assert rs.main(["--runs", "4", "--stop-time", "0.3", "--engine", "native"]) == 0
+    out = capsys.readouterr().out
+    assert "4 runs of 0.3 s" in out and "4 ok" in out, out
+    before, after = (f"{1e3 * a:.2f}" for a in alone)
+    assert f"the FMUs alone: {before} ms of CPU per run before the sweep and {after} after" in out, out
+    bound = sum(alone) / 2 * 4 / rs.cores()  # the mean of the two, for 4 runs on these cores
+    assert f"so {bound:.1f} s on {rs.cores()} cores: the sweep runs at" in out, out
+    if warned is None:
+        assert "warning" not in out, out
+    else:
+        assert f"warning: the FMUs alone ran {warned} after the sweep than before it" in out, out
 
 
 def test_a_scheduler_that_does_not_answer_is_an_error_naming_it(tmp_path, capsys):

@@ -327,7 +327,8 @@ def main(argv=None):
     import argparse
 
     p = argparse.ArgumentParser(prog="python -m rip.sweep", description=main.__doc__)
-    p.add_argument("--runs", type=int, default=1000, help="number of runs (default 1000)")
+    p.add_argument("--runs", type=lambda text: whole_number(text, "a sweep has at least 1 run"), default=1000,
+                   help="number of runs (default 1000)")
     p.add_argument("--stop-time", type=float, default=10.0, help="length of each run in s (default 10)")
     p.add_argument("--engine", choices=ENGINES, help="default: native where built, else fmpy")
     p.add_argument("--scheduler", metavar="ADDRESS", help="an existing Dask scheduler (default: a LocalCluster)")
@@ -336,8 +337,6 @@ def main(argv=None):
                    help="native runs at once per task (default: the cores shared among the workers)")
     argv = sys.argv[1:] if argv is None else list(argv)
     args = p.parse_args(argv)
-    if args.runs < 1:
-        p.error(f"--runs {args.runs}: must be at least 1")
     try:
         grid_steps("gauss-seidel", args.stop_time, 1e-3, 0.0)  # the runs' grid: 1 ms steps from 0
     except ValueError as e:
@@ -345,6 +344,11 @@ def main(argv=None):
     if args.scheduler and any(a.split("=", 1)[0] == "--workers" for a in argv):
         p.error("--workers sizes the LocalCluster made here; with --scheduler its own workers run")
     threads = args.threads or (1 if args.scheduler else max(1, cores() // args.workers))
+    # The bound is measured here, on this machine's cores, just before and just after the sweep:
+    # a machine whose speed changes meanwhile shows it as the difference of the two.
+    bounded = (args.engine or default_engine()) == "native" and not args.scheduler
+    points = benchmark_points(args.runs, args.stop_time)
+    before = fmus_alone_per_run(points) if bounded else None
     try:
         seconds, table = benchmark(args.runs, args.engine, args.scheduler, args.workers, args.stop_time, threads)
     except ConnectionError as e:
@@ -355,13 +359,19 @@ def main(argv=None):
     where = args.scheduler or f"a LocalCluster of {args.workers} workers x {threads} threads"
     print(f"{args.runs} runs of {args.stop_time:g} s (LQR Q3, 1 ms steps, {engine} engine, metrics included) on "
           f"{where}: {seconds:.1f} s wall time, {1e3 * seconds / args.runs:.2f} ms per run, {ok} ok")
-    if engine == "native" and not args.scheduler:
-        alone = fmus_alone_per_run(benchmark_points(args.runs, args.stop_time))
+    if bounded:
+        after = fmus_alone_per_run(points)
+        alone = (before + after) / 2
         n = cores()
         bound = alone * args.runs / n
-        print(f"the FMUs alone: {1e3 * alone:.2f} ms of CPU per run (mean of a sample of the same runs), so "
-              f"{bound:.1f} s on {n} cores: the sweep runs at {100 * bound / seconds:.0f} % of that bound "
-              f"(target >= 75 %; >= 10^4 runs in <= 60 s)")
+        print(f"the FMUs alone: {1e3 * before:.2f} ms of CPU per run before the sweep and {1e3 * after:.2f} after "
+              f"(means of a sample of the same runs), so {bound:.1f} s on {n} cores: the sweep runs at "
+              f"{100 * bound / seconds:.0f} % of that bound (target >= 75 %; >= 10^4 runs in <= 60 s)")
+        change = after / before - 1
+        if abs(change) > 0.1:
+            print(f"warning: the FMUs alone ran {100 * abs(change):.0f} % {'slower' if change > 0 else 'faster'} "
+                  "after the sweep than before it: this machine's speed changed while it was measured, and "
+                  "the percentage is uncertain by as much")
     return 0
 
 
