@@ -5,6 +5,8 @@
 #       in conformance/rust-importer) loads libclang.so at build time.
 #     - libtbb12: the Ecos co-simulation engine (PyPI ecospy, tests/test_ssp_engines.py)
 #       links libtbb.so.12.
+#     - valgrind: callgrind counts the instructions of python -m rip.instruction_bench
+#       (tests/test_instruction_bench.py).
 #   ./scripts/system-deps.sh PKG...     those packages (python-env.sh asks for python3-venv).
 # Idempotent: does nothing when every package is already installed. Runs apt-get
 # directly as root, through sudo otherwise. When another apt or dpkg process holds the
@@ -16,7 +18,7 @@ set -euo pipefail
 if [ "$#" -gt 0 ]; then
     packages=("$@")
 else
-    packages=(libclang-dev libtbb12)
+    packages=(libclang-dev libtbb12 valgrind)
 fi
 lock_wait="${APT_LOCK_WAIT:-600}"
 

@@ -1,10 +1,11 @@
-"""The benchmark commands (python -m rip.bench, rip.gym_bench, rip.mpc_bench) refuse an option
+"""The benchmark commands (python -m rip.bench, rip.gym_bench, rip.mpc_bench,
+rip.instruction_bench) refuse an option
 that would make their figures meaningless before they measure anything: a median of no run
 printed NaN and called a target missed."""
 
 import pytest
 
-from rip import bench, gym_bench, mpc_bench
+from rip import bench, gym_bench, instruction_bench, mpc_bench
 
 
 @pytest.mark.parametrize("main, argv, message", [
@@ -13,6 +14,10 @@ from rip import bench, gym_bench, mpc_bench
     (gym_bench.main, ["--envs", "0"], "--envs must be at least 1"),
     (gym_bench.main, ["--seconds", "nan"], "--seconds positive"),
     (mpc_bench.main, ["--grid", "1"], "--grid 1: at least 2 points per axis"),
+    (instruction_bench.main, ["--runs", "0"], "argument --runs: '0': a count needs at least 1 run"),
+    (instruction_bench.main, ["--stop-time", "0.0015"], "--stop-time 0.0015: must be a whole number of 1 ms steps"),
+    (instruction_bench.main, ["--stop-time", "0.001"], "--stop-time 0.001: must be a whole number of 1 ms steps, "
+                                                       "at least 2"),
 ])
 def test_a_benchmark_refuses_an_option_that_measures_nothing(capsys, main, argv, message):
     with pytest.raises(SystemExit) as e:

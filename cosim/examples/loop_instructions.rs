@@ -1,0 +1,56 @@
+//! The paper's loop (dist/RotaryInvertedPendulumLoop.ssp, by default 10 s at
+//! 1 kHz, recording the states and u) run N times coupled, or N times with each
+//! FMU stepped alone, for an instruction counter to measure: `python -m
+//! rip.instruction_bench` runs it under callgrind, which counts instructions
+//! whatever else the machine is doing.
+//!
+//! `loop_instructions coupled|alone N ORDERING [STOP_TIME]`
+
+use std::path::Path;
+
+use cosim::{Ordering, RunSettings, System};
+
+/// N coupled runs (`System::run`).
+#[inline(never)]
+fn coupled_runs(system: &System, settings: &RunSettings, n: usize) {
+    for _ in 0..n {
+        std::hint::black_box(system.run(settings).expect("the paper's loop runs"));
+    }
+}
+
+/// N runs of the FMUs alone (`System::fmus_alone`); each makes a coupled run
+/// first, to capture the inputs it replays, which the counter leaves out.
+#[inline(never)]
+fn alone_runs(system: &System, settings: &RunSettings, n: usize) {
+    for _ in 0..n {
+        std::hint::black_box(
+            system
+                .fmus_alone(settings, false)
+                .expect("the paper's loop runs"),
+        );
+    }
+}
+
+fn main() {
+    let args: Vec<String> = std::env::args().collect();
+    let usage =
+        "usage: loop_instructions coupled|alone N gauss-seidel|jacobi|jacobi-ivp [STOP_TIME]";
+    let (mode, n, ordering, stop_time) = match &args[1..] {
+        [mode, n, ordering] => (mode, n, ordering, "10"),
+        [mode, n, ordering, stop_time] => (mode, n, ordering, stop_time.as_str()),
+        _ => panic!("{usage}"),
+    };
+    let n: usize = n.parse().expect(usage);
+    let ordering: Ordering = ordering.parse().expect(usage);
+    let stop_time: f64 = stop_time.parse().expect(usage);
+    let ssp = Path::new(env!("CARGO_MANIFEST_DIR")).join("../dist/RotaryInvertedPendulumLoop.ssp");
+    let system =
+        System::from_ssp(&ssp).unwrap_or_else(|e| panic!("{e} (run ./scripts/build first)"));
+    let mut settings = RunSettings::new(0.0, stop_time, 1e-3, ordering);
+    settings.record = Some(cosim::batch::NEEDS.map(String::from).to_vec());
+    match mode.as_str() {
+        "coupled" => coupled_runs(&system, &settings, n),
+        "alone" => alone_runs(&system, &settings, n),
+        _ => panic!("{usage}"),
+    }
+}
