@@ -184,7 +184,9 @@ def test_the_sweep_benchmark_refuses_bad_options_before_it_runs(capsys, argv, me
     assert e.value.code == 2 and message in capsys.readouterr().err
 
 
-@pytest.mark.parametrize("alone, warned", [((4e-3, 4.1e-3), None), ((4e-3, 6e-3), "50 % slower")])
+# Seconds per run large enough that the bound of their mean (4.1 s, 5.0 s for 4 runs on 2 cores)
+# differs from the bound of either measurement alone.
+@pytest.mark.parametrize("alone, warned", [((2.0, 2.1), None), ((2.0, 3.0), "50 % slower")])
 def test_the_sweep_benchmark_measures_its_bound_before_and_after_and_says_if_it_moved(
         monkeypatch, capsys, alone, warned):
     """The bound is the mean of the FMUs alone measured just before and just after the sweep; a
