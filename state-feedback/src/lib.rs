@@ -12,8 +12,8 @@
 //! | function | method | reference |
 //! |---|---|---|
 //! | [`place`] | Ackermann's formula; LU solve with the controllability matrix, real characteristic polynomial, Horner evaluation | J. Ackermann, "Der Entwurf linearer Regelungssysteme im Zustandsraum", Regelungstechnik 20, 1972 |
-//! | [`care`], [`lqr`] | Newton iteration for the sign of the Hamiltonian matrix with determinant scaling; graph of the stable invariant subspace by least squares; Newton-Kleinman refinement | R. Byers, "Solving the algebraic Riccati equation with the matrix sign function", Linear Algebra Appl. 85, 1987; J. D. Roberts, "Linear model reduction and solution of the algebraic Riccati equation by use of the sign function", Int. J. Control 32, 1980 (report 1971); D. L. Kleinman, "On an iterative technique for Riccati equation computations", IEEE Trans. Autom. Control 13, 1968 |
-//! | [`dare`], [`dlqr`] | Structure-preserving doubling algorithm; Newton-Hewer refinement | E. K.-W. Chu, H.-Y. Fan, W.-W. Lin, C.-S. Wang, "Structure-preserving algorithms for periodic discrete-time algebraic Riccati equations", Int. J. Control 77, 2004; E. K.-W. Chu, H.-Y. Fan, W.-W. Lin, "A structure-preserving doubling algorithm for continuous-time algebraic Riccati equations", Linear Algebra Appl. 396, 2005; G. A. Hewer, "An iterative technique for the computation of the steady state gains for the discrete optimal regulator", IEEE Trans. Autom. Control 16, 1971 |
+//! | [`care`] | Newton iteration for the sign of the Hamiltonian matrix with determinant scaling; graph of the stable invariant subspace by least squares; Newton-Kleinman refinement | R. Byers, "Solving the algebraic Riccati equation with the matrix sign function", Linear Algebra Appl. 85, 1987; J. D. Roberts, "Linear model reduction and solution of the algebraic Riccati equation by use of the sign function", Int. J. Control 32, 1980 (report 1971); D. L. Kleinman, "On an iterative technique for Riccati equation computations", IEEE Trans. Autom. Control 13, 1968 |
+//! | [`dare`] | Structure-preserving doubling algorithm; Newton-Hewer refinement | E. K.-W. Chu, H.-Y. Fan, W.-W. Lin, C.-S. Wang, "Structure-preserving algorithms for periodic discrete-time algebraic Riccati equations", Int. J. Control 77, 2004; E. K.-W. Chu, H.-Y. Fan, W.-W. Lin, "A structure-preserving doubling algorithm for continuous-time algebraic Riccati equations", Linear Algebra Appl. 396, 2005; G. A. Hewer, "An iterative technique for the computation of the steady state gains for the discrete optimal regulator", IEEE Trans. Autom. Control 16, 1971 |
 //! | [`c2d_zoh`] | exponential of the augmented matrix `[[A, B], [0, 0]] ts` (nalgebra's Pade scaling and squaring) | C. F. Van Loan, "Computing integrals involving the matrix exponential", IEEE Trans. Autom. Control 23, 1978 |
 //! | [`rank`], [`condition_number`] | singular values | |
 //! | stabilizability / detectability checks | orthogonal (Arnoldi) basis of the reachable subspace, spectrum of A on its complement | the Kalman decomposition; P. Van Dooren, "The generalized eigenstructure problem in linear system theory", IEEE Trans. Autom. Control 26, 1981 |
@@ -60,7 +60,7 @@ pub use discrete::{c2d_zoh, z_to_s};
 pub use error::{DesignError, format_g};
 pub use linalg::{closed_loop_poles, condition_number, controllability_matrix, rank};
 pub use place::place;
-pub use riccati::{LqrDesign, RiccatiSolution, care, dare, dlqr, lqr};
+pub use riccati::{RiccatiSolution, care, dare};
 pub use spectrum::{Spectrum, closed_loop_spectrum};
 
 /// Re-exported so callers need not name `num-complex` themselves.

@@ -4,7 +4,7 @@
 use nalgebra::{Complex, DMatrix, DVector};
 use state_feedback::{
     DesignError, c2d_zoh, care, closed_loop_poles, condition_number, controllability_matrix, dare,
-    dlqr, lqr, place, rank,
+    place, rank,
 };
 
 fn diag(v: &[f64]) -> DMatrix<f64> {
@@ -185,9 +185,9 @@ fn riccati_refuses_nonpositive_r() {
         &["R is not symmetric positive definite", "min eigenvalue -1"],
     );
     let r_asym = DMatrix::from_row_slice(2, 2, &[1.0, 0.5, 0.0, 1.0]);
-    assert_message(dlqr(&a, &b2, &q, &r_asym), &["R is not symmetric"]);
+    assert_message(dare(&a, &b2, &q, &r_asym), &["R is not symmetric"]);
     assert!(matches!(
-        lqr(&a, &b2, &q, &scalar(1.0)),
+        care(&a, &b2, &q, &scalar(1.0)),
         Err(DesignError::ShapeMismatch { name: "R", .. })
     ));
 }

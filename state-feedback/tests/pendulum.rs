@@ -2,7 +2,7 @@
 //! parameters must reproduce the gains and poles of docs/model.md section 5 to the digits printed there.
 
 use nalgebra::{Complex, DMatrix, DVector};
-use state_feedback::{c2d_zoh, care, closed_loop_poles, dare, lqr, place, z_to_s};
+use state_feedback::{c2d_zoh, care, closed_loop_poles, dare, place, z_to_s};
 
 mod common;
 use common::pendulum;
@@ -109,16 +109,6 @@ fn continuous_lqr_gains() {
         );
         assert!(sol.residual < 1e-12, "residual {}", sol.residual);
         assert!(sol.closed_loop_eigenvalues.iter().all(|e| e.re < 0.0));
-        // The python-control style wrapper returns the same design.
-        let (k, x, e) = lqr(&a, &b, &q, &r1()).unwrap();
-        assert_eq!(
-            (k, x, e),
-            (
-                sol.k.clone(),
-                sol.x.clone(),
-                sol.closed_loop_eigenvalues.clone()
-            )
-        );
         println!(
             "care {qd:?}: K = {:.9?}, residual {:.2e}",
             sol.k.as_slice(),

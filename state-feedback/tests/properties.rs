@@ -3,8 +3,8 @@
 
 use nalgebra::{Complex, DMatrix};
 use state_feedback::{
-    c2d_zoh, care, closed_loop_poles, condition_number, controllability_matrix, dare, dlqr, place,
-    rank, z_to_s,
+    c2d_zoh, care, closed_loop_poles, condition_number, controllability_matrix, dare, place, rank,
+    z_to_s,
 };
 
 /// Random systems, from a generator of fixed seed (fastrand), so they are the same on every run.
@@ -177,8 +177,6 @@ fn random_multi_input_riccati() {
         assert_eq!(c.k.shape(), (2, 4));
         let d = dare(&a, &b, &q, &r).unwrap();
         assert!(dare_residual(&a, &b, &q, &r, &d.x).0 < 1e-12);
-        let (k, x, e) = dlqr(&a, &b, &q, &r).unwrap();
-        assert_eq!((k, x, e), (d.k, d.x, d.closed_loop_eigenvalues));
     }
 }
 

@@ -286,40 +286,6 @@ fn relative(res: &DMatrix<f64>, denominator: f64) -> f64 {
     if num == 0.0 { 0.0 } else { num / denominator }
 }
 
-/// Gain, Riccati solution and closed-loop eigenvalues `(K, X, E)`, as python-control returns
-/// them from `lqr` and `dlqr`.
-pub type LqrDesign = (DMatrix<f64>, DMatrix<f64>, Vec<Complex<f64>>);
-
-/// Continuous LQR in python-control's shape: `(K, X, E)` from [`care`].
-///
-/// # Errors
-///
-/// Those of [`care`].
-pub fn lqr(
-    a: &DMatrix<f64>,
-    b: &DMatrix<f64>,
-    q: &DMatrix<f64>,
-    r: &DMatrix<f64>,
-) -> Result<LqrDesign, DesignError> {
-    let s = care(a, b, q, r)?;
-    Ok((s.k, s.x, s.closed_loop_eigenvalues))
-}
-
-/// Discrete LQR in python-control's shape: `(K, X, E)` from [`dare`] (E in the z-plane).
-///
-/// # Errors
-///
-/// Those of [`dare`].
-pub fn dlqr(
-    ad: &DMatrix<f64>,
-    bd: &DMatrix<f64>,
-    q: &DMatrix<f64>,
-    r: &DMatrix<f64>,
-) -> Result<LqrDesign, DesignError> {
-    let s = dare(ad, bd, q, r)?;
-    Ok((s.k, s.x, s.closed_loop_eigenvalues))
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
