@@ -144,6 +144,27 @@ fn gcc(args: &[&std::ffi::OsStr]) -> Output {
         .unwrap_or_else(|e| panic!("cannot run gcc ({e}): install it (apt-get install gcc)"))
 }
 
+/// Compiles `source` to no output, with every warning an error, in the C standard `std`.
+fn syntax_check(std: &str, include_dirs: &[&Path], source: &Path) -> Output {
+    let mut args = vec![format!("-std={std}").into()];
+    for flag in [
+        "-pedantic-errors",
+        "-Wall",
+        "-Wextra",
+        "-Werror",
+        "-fsyntax-only",
+    ] {
+        args.push(std::ffi::OsString::from(flag));
+    }
+    for dir in include_dirs {
+        args.push("-I".into());
+        args.push(dir.as_os_str().to_owned());
+    }
+    args.push(source.as_os_str().to_owned());
+    let args: Vec<&std::ffi::OsStr> = args.iter().map(|a| a.as_os_str()).collect();
+    gcc(&args)
+}
+
 fn text(bytes: &[u8]) -> String {
     String::from_utf8_lossy(bytes).into_owned()
 }
@@ -464,17 +485,7 @@ fn compile_against_official(name: &str, header: &str) -> Output {
     )
     .expect("write check.c");
     let check = dir.join("check.c");
-    gcc(&[
-        "-std=c99".as_ref(),
-        "-pedantic-errors".as_ref(),
-        "-Wall".as_ref(),
-        "-Wextra".as_ref(),
-        "-Werror".as_ref(),
-        "-fsyntax-only".as_ref(),
-        "-I".as_ref(),
-        headers.as_os_str(),
-        check.as_os_str(),
-    ])
+    syntax_check("c99", &[headers], &check)
 }
 
 #[test]
@@ -610,19 +621,7 @@ fn check_types(name: &str, header: &str) -> Output {
     let dir = fresh_dir(&format!("types-{name}"));
     fs::write(dir.join("ffi_types.h"), header).expect("write ffi_types.h");
     let source = Path::new(env!("CARGO_MANIFEST_DIR")).join("c/types_check.c");
-    gcc(&[
-        "-std=c11".as_ref(),
-        "-pedantic-errors".as_ref(),
-        "-Wall".as_ref(),
-        "-Wextra".as_ref(),
-        "-Werror".as_ref(),
-        "-fsyntax-only".as_ref(),
-        "-I".as_ref(),
-        official_headers().as_os_str(),
-        "-I".as_ref(),
-        dir.as_os_str(),
-        source.as_os_str(),
-    ])
+    syntax_check("c11", &[official_headers(), &dir], &source)
 }
 
 #[test]
