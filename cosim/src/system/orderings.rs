@@ -5,7 +5,7 @@ use crate::fmu::Instance;
 use crate::{Error, Value};
 
 use super::System;
-use super::connections::Typed;
+use super::connections::{Link, Typed};
 use super::plan::{Action, Plan};
 use super::results::{Failure, Run};
 use super::settings::{Ordering, RunSettings};
@@ -132,13 +132,15 @@ impl System {
         if capture {
             state.inputs = Some(Inputs::default());
         }
+        let mut stepping = Stepping {
+            plan,
+            links: &self.links,
+            state: &mut state,
+            instances,
+        };
         let outcome = match settings.ordering {
-            Ordering::GaussSeidel => {
-                self.gauss_seidel(plan, &mut state, instances, settings, n_steps)
-            }
-            Ordering::Jacobi | Ordering::JacobiIvp => {
-                self.jacobi(plan, &mut state, instances, settings, n_steps)
-            }
+            Ordering::GaussSeidel => stepping.gauss_seidel(settings, n_steps),
+            Ordering::Jacobi | Ordering::JacobiIvp => stepping.jacobi(settings, n_steps),
         };
         let run = Run {
             recording: state.recording,
@@ -154,43 +156,41 @@ impl System {
             }),
         }
     }
+}
 
-    pub(super) fn gauss_seidel(
-        &self,
-        plan: &Plan,
-        state: &mut State,
-        instances: &mut [Instance],
-        settings: &RunSettings,
-        n_steps: usize,
-    ) -> Result<(), Error> {
+/// A run being stepped: the plan and connections it follows, its values and its instances.
+struct Stepping<'a> {
+    plan: &'a Plan,
+    links: &'a [Link],
+    state: &'a mut State,
+    instances: &'a mut [Instance],
+}
+
+impl Stepping<'_> {
+    fn gauss_seidel(&mut self, settings: &RunSettings, n_steps: usize) -> Result<(), Error> {
         let (t0, h) = (settings.start_time, settings.step);
         for k in 0..=n_steps {
             let t = t0 + k as f64 * h;
-            self.propagate(plan, &plan.point, state, instances, t, h)?;
-            state.record(plan, t);
-            state.capture(); // the last point's too: its values are recorded
+            self.propagate(t, h)?;
+            self.state.record(self.plan, t);
+            self.state.capture(); // the last point's too: its values are recorded
             if k == n_steps {
                 break;
             }
-            for instance in instances.iter_mut() {
+            for instance in self.instances.iter_mut() {
                 instance.do_step(t, h)?;
             }
         }
         Ok(())
     }
 
-    pub(super) fn jacobi(
-        &self,
-        plan: &Plan,
-        state: &mut State,
-        instances: &mut [Instance],
-        settings: &RunSettings,
-        n_steps: usize,
-    ) -> Result<(), Error> {
+    fn jacobi(&mut self, settings: &RunSettings, n_steps: usize) -> Result<(), Error> {
         if settings.ordering == Ordering::JacobiIvp {
             let (t0, h) = (settings.start_time, settings.step);
-            self.propagate(plan, &plan.point, state, instances, t0, h)?;
+            self.propagate(t0, h)?;
         }
+        let (plan, links) = (self.plan, self.links);
+        let (state, instances) = (&mut *self.state, &mut *self.instances);
         let h = settings.step;
         let mut t = settings.start_time;
         for (fetch, instance) in plan.final_fetch.iter().zip(instances.iter_mut()) {
@@ -206,7 +206,7 @@ impl System {
                 state.fetch(&plan.final_fetch[c], instance)?;
             }
             // The connections apply only after every FMU has stepped.
-            for (link, &source) in self.links.iter().zip(&plan.final_source) {
+            for (link, &source) in links.iter().zip(&plan.final_source) {
                 state.connect(link, source);
             }
             t += h; // accumulated as fmpy's SSP master does
@@ -215,19 +215,12 @@ impl System {
         Ok(())
     }
 
-    /// One pass of the Gauss-Seidel actions: inputs set from the values just
-    /// read, in the order of the connection graph.
-    #[allow(clippy::too_many_arguments)]
-    pub(super) fn propagate(
-        &self,
-        plan: &Plan,
-        actions: &[Action],
-        state: &mut State,
-        instances: &mut [Instance],
-        t: f64,
-        h: f64,
-    ) -> Result<(), Error> {
-        for action in actions {
+    /// One pass of the Gauss-Seidel actions at a communication point: inputs set from the
+    /// values just read, in the order of the connection graph.
+    fn propagate(&mut self, t: f64, h: f64) -> Result<(), Error> {
+        let (plan, links) = (self.plan, self.links);
+        let (state, instances) = (&mut *self.state, &mut *self.instances);
+        for action in &plan.point {
             match *action {
                 Action::Drive(c) => drive(plan, c, &mut instances[c], t, h)?,
                 Action::Fetch(f) => {
@@ -236,7 +229,7 @@ impl System {
                 }
                 Action::Push(c) => {
                     for &(link, source) in &plan.point_links[c] {
-                        state.connect(&self.links[link], source);
+                        state.connect(&links[link], source);
                     }
                     state.push(&plan.pushes[c], &mut instances[c])?;
                 }
