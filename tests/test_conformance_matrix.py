@@ -28,6 +28,7 @@ serialized FMU state).
 
 from __future__ import annotations
 
+import contextlib
 import ctypes
 import math
 import os
@@ -87,6 +88,23 @@ BEFORE_INIT = ("instantiated", "initializationMode")
 
 def _new(which, fmu_type):
     return raw_library(which).instantiate(fmu_type, name=b"matrix")
+
+
+def running_state(fmu_type):
+    """The state a running instance of `fmu_type` is in between its steps."""
+    return "eventMode" if fmu_type == MODEL_EXCHANGE else "stepComplete"
+
+
+@contextlib.contextmanager
+def instance_in(which, fmu_type, state=None):
+    """A fresh instance, driven to `state` if one is named, freed when the block ends."""
+    inst = _new(which, fmu_type)
+    try:
+        if state is not None:
+            drive(inst, state, which)
+        yield inst
+    finally:
+        inst.free()
 
 
 def _start_value(which, name):
@@ -222,9 +240,7 @@ def expected_status(interface, state, function):
 def check_cell(interface, state, function):
     """One cell of the matrix: fresh instance, drive to `state`, call, compare."""
     which, fmu_type, _, _ = INTERFACES[interface]
-    inst = _new(which, fmu_type)
-    try:
-        drive(inst, state, which)
+    with instance_in(which, fmu_type, state) as inst:
         before = inst.serialized_now()
         inst.log.clear()
         status = valid_call(inst, function, which, state)
@@ -239,8 +255,6 @@ def check_cell(interface, state, function):
         elif status == OK and function not in ("fmi2FreeInstance",):
             assert not inst.error_logged(), f"allowed call logged an error: {inst.log.messages}"
         return status
-    finally:
-        inst.free()
 
 
 def batch_state_machine(batch, interface, deviations):
@@ -369,9 +383,7 @@ def null_cases(which, fmu_type):
 
 
 def check_null(which, fmu_type, state, call, says_null):
-    inst = _new(which, fmu_type)
-    try:
-        drive(inst, state, which)
+    with instance_in(which, fmu_type, state) as inst:
         before = inst.serialized_now()
         inst.log.clear()
         status = call(inst)
@@ -379,8 +391,6 @@ def check_null(which, fmu_type, state, call, says_null):
         lines = inst.error_logged("NULL" if says_null else "")
         assert lines, f"no error line{' mentioning NULL' if says_null else ''}: {inst.log.messages}"
         assert inst.serialized_now() == before, "the rejected call changed the instance"
-    finally:
-        inst.free()
 
 
 def check_null_component(which, fmu_type):
@@ -456,7 +466,7 @@ def test_null_pointer_arguments_are_errors_never_crashes(interface):
 
 def running_instance(which, fmu_type, state=None):
     inst = _new(which, fmu_type)
-    drive(inst, state or ("eventMode" if fmu_type == MODEL_EXCHANGE else "stepComplete"), which)
+    drive(inst, state or running_state(fmu_type), which)
     return inst
 
 
@@ -467,8 +477,7 @@ def rejected(inst, status, text):
 
 
 def check_unknown_value_references(which, fmu_type):
-    inst = running_instance(which, fmu_type)
-    try:
+    with instance_in(which, fmu_type, running_state(fmu_type)) as inst:
         n = len(inst.lib.md.modelVariables)
         before = inst.serialized_now()
         good = inst.vr[ROLES[which]["output"]]
@@ -485,15 +494,11 @@ def check_unknown_value_references(which, fmu_type):
             inst.log.clear()
             rejected(inst, inst.directional([unknown], [bad], [1.0])[0], "unknown value reference")
         assert inst.serialized_now() == before
-    finally:
-        inst.free()
 
 
 def check_repeated_value_references(which, fmu_type):
     # get [vr, vr] gives the value twice; set [vr, vr] takes the last
-    inst = _new(which, fmu_type)
-    try:
-        drive(inst, "initializationMode", which)
+    with instance_in(which, fmu_type, "initializationMode") as inst:
         vr = inst.vr
         if which == "plant":
             assert inst.call("fmi2SetReal", vrs(vr["theta2_0"], vr["theta2_0"]), 2, reals(0.2, 0.3)) == OK
@@ -526,14 +531,10 @@ def check_repeated_value_references(which, fmu_type):
         status, double = inst.directional([unknown, unknown], [known, known], [1.0, 2.0])
         assert status == OK and double[0] == double[1]
         assert double[0] == pytest.approx(3 * single[0], rel=1e-15, abs=0)
-    finally:
-        inst.free()
 
 
 def check_wrong_types(which, fmu_type):
-    inst = _new(which, fmu_type)
-    try:
-        drive(inst, "initializationMode", which)
+    with instance_in(which, fmu_type, "initializationMode") as inst:
         vr = inst.vr
         before = inst.serialized_now()
         real = vr[ROLES[which]["output"]]
@@ -576,8 +577,6 @@ def check_wrong_types(which, fmu_type):
             unknown = ROLES[which]["dd_me"][0] if fmu_type == MODEL_EXCHANGE else "tau1"
             inst.log.clear()
             rejected(inst, inst.directional([unknown], [vr["linear"]], [1.0])[0], "Boolean")
-    finally:
-        inst.free()
 
 
 def batch_value_references(batch, interface):
@@ -611,9 +610,7 @@ def setter_of(v):
 
 def check_set_after_initialization(which, fmu_type, state, name):
     """Parameters are fixed: refused once initialization is over, even with their own value."""
-    inst = _new(which, fmu_type)
-    try:
-        drive(inst, state, which)
+    with instance_in(which, fmu_type, state) as inst:
         before = inst.serialized_now()
         v = cs.variables(which)[name]
         status = inst.call(setter_of(v), vrs(v.valueReference), 1, start_value_array(v))
@@ -622,25 +619,17 @@ def check_set_after_initialization(which, fmu_type, state, name):
         illegal_call = state == "continuousTimeMode" and v.type != "Real"
         assert inst.error_logged("illegal call sequence" if illegal_call else name), inst.log.messages
         assert inst.serialized_now() == before
-    finally:
-        inst.free()
 
 
 def check_set_before_initialization(which, fmu_type, state, name):
-    inst = _new(which, fmu_type)
-    try:
-        drive(inst, state, which)
+    with instance_in(which, fmu_type, state) as inst:
         v = cs.variables(which)[name]
         status = inst.call(setter_of(v), vrs(v.valueReference), 1, start_value_array(v))
         assert status == OK, (name, state, inst.log.messages[-2:])
-    finally:
-        inst.free()
 
 
 def check_calculated_cannot_be_set(which, fmu_type, state, names):
-    inst = _new(which, fmu_type)
-    try:
-        drive(inst, state, which)
+    with instance_in(which, fmu_type, state) as inst:
         before = inst.serialized_now()
         for name in names:
             v = cs.variables(which)[name]
@@ -650,14 +639,10 @@ def check_calculated_cannot_be_set(which, fmu_type, state, names):
             assert status == ERROR, (name, state, status)
             assert inst.error_logged(), (name, inst.log.messages)
         assert inst.serialized_now() == before
-    finally:
-        inst.free()
 
 
 def check_non_finite(which, fmu_type, state, name, value):
-    inst = _new(which, fmu_type)
-    try:
-        drive(inst, state, which)
+    with instance_in(which, fmu_type, state) as inst:
         before = inst.serialized_now()
         status = inst.call("fmi2SetReal", vrs(inst.vr[name]), 1, reals(value))
         if (which, name) in (("controller", "u_max"), ("controller", "theta1_max"), ("plant", "u_sat")) and value == math.inf:
@@ -666,15 +651,11 @@ def check_non_finite(which, fmu_type, state, name, value):
         assert status == ERROR, f"{name} = {value}: status {status}"
         assert inst.error_logged("not a finite number"), inst.log.messages
         assert inst.serialized_now() == before
-    finally:
-        inst.free()
 
 
 def check_non_finite_me(which):
     """States, time and start time: non-finite values are refused, nothing changes."""
-    inst = _new(which, MODEL_EXCHANGE)
-    try:
-        drive(inst, "continuousTimeMode", which)
+    with instance_in(which, MODEL_EXCHANGE, "continuousTimeMode") as inst:
         before = inst.serialized_now()
         for bad in (math.nan, math.inf, -math.inf):
             for i in range(4):
@@ -685,22 +666,17 @@ def check_non_finite_me(which):
             inst.log.clear()
             rejected(inst, inst.call("fmi2SetTime", bad), "not finite")
         assert inst.serialized_now() == before
-    finally:
-        inst.free()
 
 
 def check_setup_experiment_values(which, fmu_type):
     for start, stop_defined, stop in ((math.nan, 0, 0.0), (math.inf, 0, 0.0), (-math.inf, 0, 0.0),
                                       (1.0, 1, 0.5), (0.0, 1, math.nan)):
-        inst = _new(which, fmu_type)
-        try:
+        with instance_in(which, fmu_type) as inst:
             before = inst.serialized_now()
             status = inst.call("fmi2SetupExperiment", 0, 0.0, start, stop_defined, stop)
             assert status == ERROR, (start, stop, status)
             assert inst.error_logged(), inst.log.messages
             assert inst.serialized_now() == before
-        finally:
-            inst.free()
 
 
 def batch_values(batch, interface):
@@ -744,8 +720,7 @@ def test_parameter_and_non_finite_values(interface):
 
 
 def check_bad_step(which, h, offset):
-    inst = running_instance(which, CO_SIMULATION)
-    try:
+    with instance_in(which, CO_SIMULATION, running_state(CO_SIMULATION)) as inst:
         before = inst.serialized_now()
         t = inst.time + offset if not isinstance(offset, str) else {"nan": math.nan, "inf": math.inf}[offset]
         status = inst.call("fmi2DoStep", t, h, 1)
@@ -754,18 +729,13 @@ def check_bad_step(which, h, offset):
         assert inst.serialized_now() == before
         # and the instance goes on from where it was
         assert inst.do_step(1e-3) == OK, inst.log.messages[-2:]
-    finally:
-        inst.free()
 
 
 def check_step_within_slack(which):
-    inst = running_instance(which, CO_SIMULATION)
-    try:
+    with instance_in(which, CO_SIMULATION, running_state(CO_SIMULATION)) as inst:
         # a master computing t as n * h lands a few ulps away: accepted
         assert inst.call("fmi2DoStep", 3 * 1e-3, 1e-3, 1) == OK, inst.log.messages[-2:]
         assert inst.call("fmi2DoStep", inst.time + 1e-3 + 1e-15, 1e-3, 1) == OK, inst.log.messages[-2:]
-    finally:
-        inst.free()
 
 
 def batch_do_step(batch, which):
@@ -969,8 +939,7 @@ def run_lifecycle(inst, which):
 
 
 def check_recovery(which, fmu_type, bad_state, how):
-    inst = _new(which, fmu_type)
-    try:
+    with instance_in(which, fmu_type) as inst:
         running = "eventMode" if fmu_type == MODEL_EXCHANGE else "stepComplete"
         drive(inst, running, which)
         saved = inst.get_fmu_state()
@@ -1000,8 +969,6 @@ def check_recovery(which, fmu_type, bad_state, how):
         else:  # terminate (stepFailed only)
             assert inst.call("fmi2Terminate") == OK
         inst.call("fmi2FreeFMUstate", byref(saved))
-    finally:
-        inst.free()
 
 
 def batch_recovery(batch):
