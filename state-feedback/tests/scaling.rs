@@ -3,7 +3,7 @@
 //! 1e12, and every returned gain must be optimal (small residual, stabilizing).
 
 use nalgebra::{DMatrix, DVector};
-use state_feedback::{DesignError, c2d_zoh, care, dare};
+use state_feedback::{DesignError, RiccatiSolution, c2d_zoh, care, dare};
 
 mod common;
 use common::pendulum;
@@ -22,25 +22,34 @@ fn relative(k: &DMatrix<f64>, reference: &DMatrix<f64>) -> f64 {
     (k - reference).amax() / reference.amax()
 }
 
-#[test]
-fn care_gain_is_invariant_under_a_common_scaling() {
-    let (a, b) = pendulum();
+/// The largest relative change of the gain `design(Q, R)` under a common scaling of Q and
+/// R by each of [`factors`], over [`WEIGHTS`] (R = 1); every change must be below `bound`.
+/// `case` opens each failure message.
+fn worst_change_under_scaling(
+    case: &str,
+    bound: f64,
+    design: impl Fn(&DMatrix<f64>, &DMatrix<f64>) -> Result<RiccatiSolution, DesignError>,
+) -> f64 {
     let mut worst: f64 = 0.0;
     for w in WEIGHTS {
         let q = DMatrix::from_diagonal(&DVector::from_column_slice(&w));
         let r = DMatrix::from_element(1, 1, 1.0);
-        let reference = care(&a, &b, &q, &r).unwrap().k;
+        let reference = design(&q, &r).unwrap().k;
         for f in factors() {
-            let s = care(&a, &b, &(&q * f), &(&r * f))
-                .unwrap_or_else(|e| panic!("Q = {w:?} x {f:e}, R = {f:e}: {e}"));
-            worst = worst.max(relative(&s.k, &reference));
-            assert!(
-                relative(&s.k, &reference) < 1e-10,
-                "x {f:e}: {} vs {reference}",
-                s.k
-            );
+            let s = design(&(&q * f), &(&r * f))
+                .unwrap_or_else(|e| panic!("{case}Q = {w:?} x {f:e}, R = {f:e}: {e}"));
+            let change = relative(&s.k, &reference);
+            worst = worst.max(change);
+            assert!(change < bound, "{case}x {f:e}: {} vs {reference}", s.k);
         }
     }
+    worst
+}
+
+#[test]
+fn care_gain_is_invariant_under_a_common_scaling() {
+    let (a, b) = pendulum();
+    let worst = worst_change_under_scaling("", 1e-10, |q, r| care(&a, &b, q, r));
     println!("care: worst relative change of K under common scaling {worst:.2e}");
 }
 
@@ -52,21 +61,10 @@ fn dare_gain_is_invariant_under_a_common_scaling() {
     // doubling iteration's result depends chaotically on the last bits of the weights.
     for ts in [1e-3, 1e-2, 0.1, 0.5] {
         let (ad, bd) = c2d_zoh(&a, &b, ts).unwrap();
-        for w in WEIGHTS {
-            let q = DMatrix::from_diagonal(&DVector::from_column_slice(&w));
-            let r = DMatrix::from_element(1, 1, 1.0);
-            let reference = dare(&ad, &bd, &q, &r).unwrap().k;
-            for f in factors() {
-                let s = dare(&ad, &bd, &(&q * f), &(&r * f))
-                    .unwrap_or_else(|e| panic!("Ts {ts}, Q = {w:?} x {f:e}, R = {f:e}: {e}"));
-                worst = worst.max(relative(&s.k, &reference));
-                assert!(
-                    relative(&s.k, &reference) < 1e-6,
-                    "Ts {ts} x {f:e}: {} vs {reference}",
-                    s.k
-                );
-            }
-        }
+        let case = format!("Ts {ts}, ");
+        worst = worst.max(worst_change_under_scaling(&case, 1e-6, |q, r| {
+            dare(&ad, &bd, q, r)
+        }));
     }
     println!("dare: worst relative change of K under common scaling {worst:.2e}");
 }
