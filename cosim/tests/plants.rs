@@ -183,37 +183,26 @@ fn refusal(result: Result<impl std::fmt::Debug, cosim::Error>) -> String {
 #[test]
 fn bad_input_is_refused_naming_what_is_wrong() {
     let fmu = plant_fmu();
-    let with = |edit: &dyn Fn(&mut PlantsSpec)| {
+    // A spec edited by `edit` is refused with a message holding every one of `words`.
+    let refused_saying = |edit: &dyn Fn(&mut PlantsSpec), words: &[&str]| {
         let mut s = spec(1);
         edit(&mut s);
-        refusal(Plants::new(fmu.clone(), 2, s))
+        let message = refusal(Plants::new(fmu.clone(), 2, s));
+        assert!(words.iter().all(|w| message.contains(w)), "{message}");
     };
-    let message = with(&|s| s.observe.push("theta3".into()));
-    assert!(
-        message.contains("theta3") && message.contains("no such variable"),
-        "{message}"
+    refused_saying(
+        &|s| s.observe.push("theta3".into()),
+        &["theta3", "no such variable"],
     );
-    let message = with(&|s| s.observe.push("m2".into()));
-    assert!(
-        message.contains("m2") && message.contains("output"),
-        "{message}"
+    refused_saying(&|s| s.observe.push("m2".into()), &["m2", "output"]);
+    refused_saying(&|s| s.inputs = vec!["theta1".into()], &["theta1", "input"]);
+    refused_saying(
+        &|s| s.parameters.push("u".into()),
+        &["parameter u", "not a parameter"],
     );
-    let message = with(&|s| s.inputs = vec!["theta1".into()]);
-    assert!(
-        message.contains("theta1") && message.contains("input"),
-        "{message}"
-    );
-    let message = with(&|s| s.parameters.push("u".into()));
-    assert!(
-        message.contains("parameter u") && message.contains("not a parameter"),
-        "{message}"
-    );
-    let message = with(&|s| s.step = -1e-3);
-    assert!(message.contains("step -0.001"), "{message}");
-    let message = with(&|s| s.steps_per_action = 0);
-    assert!(message.contains("steps_per_action"), "{message}");
-    let message = with(&|s| s.threads = 0);
-    assert!(message.contains("threads 0"), "{message}");
+    refused_saying(&|s| s.step = -1e-3, &["step -0.001"]);
+    refused_saying(&|s| s.steps_per_action = 0, &["steps_per_action"]);
+    refused_saying(&|s| s.threads = 0, &["threads 0"]);
     assert!(refusal(Plants::new(fmu.clone(), 0, spec(1))).contains("count 0"));
 
     let plants = Plants::new(fmu, 2, spec(2)).unwrap();

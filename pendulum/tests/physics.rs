@@ -433,29 +433,27 @@ fn validate_names_each_bad_parameter() {
             assert!(text.contains("is invalid: must"), "{text}");
         }
     }
+    let refusal = |p: &Params| p.validate().unwrap_err().to_string();
     let mut p = Params::PAPER;
     p.j1 = -1.0;
     assert_eq!(
-        p.validate().unwrap_err().to_string(),
+        refusal(&p),
         "parameter J1 = -1 is invalid: must be positive"
     );
     p.j1 = f64::NAN;
     assert_eq!(
-        p.validate().unwrap_err().to_string(),
+        refusal(&p),
         "parameter J1 = NaN is invalid: must be a number (it is NaN)"
     );
     p = Params::PAPER;
     p.b2 = -0.5;
     assert_eq!(
-        p.validate().unwrap_err().to_string(),
+        refusal(&p),
         "parameter b2 = -0.5 is invalid: must not be negative"
     );
     p.rm = f64::INFINITY;
     // The first offending parameter in field order is reported.
-    assert_eq!(
-        p.validate().unwrap_err().to_string(),
-        "parameter Rm = inf is invalid: must be finite"
-    );
+    assert_eq!(refusal(&p), "parameter Rm = inf is invalid: must be finite");
 }
 
 /// The energy gradient and the motor partials against central differences of
