@@ -246,10 +246,18 @@ mod tests {
         ..ModelInfo::new("Tiny", VARIABLES)
     };
 
+    /// A folder of this test process's own, made afresh: `pack-{name}-{pid}` in the
+    /// temporary folder.
+    fn scratch(name: &str) -> std::path::PathBuf {
+        let dir = std::env::temp_dir().join(format!("pack-{name}-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&dir);
+        std::fs::create_dir_all(&dir).unwrap();
+        dir
+    }
+
     #[test]
     fn the_fmu_holds_the_standard_layout_and_is_reproducible() {
-        let dir = std::env::temp_dir().join(format!("pack-test-{}", std::process::id()));
-        std::fs::create_dir_all(&dir).unwrap();
+        let dir = scratch("test");
         let binary = dir.join("libtiny.so");
         std::fs::write(&binary, b"not really a library").unwrap();
         let (first, second) = (dir.join("a.fmu"), dir.join("b.fmu"));
@@ -306,8 +314,7 @@ mod tests {
             terminals: TERMINALS,
             ..INFO
         };
-        let dir = std::env::temp_dir().join(format!("pack-icon-{}", std::process::id()));
-        std::fs::create_dir_all(&dir).unwrap();
+        let dir = scratch("icon");
         let binary = dir.join("libtiny.so");
         std::fs::write(&binary, b"not really a library").unwrap();
         let icon = dir.join("icon.png");
@@ -404,8 +411,7 @@ mod tests {
 
     #[test]
     fn a_missing_library_is_named_and_leaves_the_fmu_there_untouched() {
-        let dir = std::env::temp_dir().join(format!("pack-missing-{}", std::process::id()));
-        std::fs::create_dir_all(&dir).unwrap();
+        let dir = scratch("missing");
         let out = dir.join("a.fmu");
         std::fs::write(&out, b"the previous FMU").unwrap();
         let missing = dir.join("libmissing.so");
