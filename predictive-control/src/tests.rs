@@ -69,12 +69,19 @@ fn a_one_step_horizon_with_an_input_bound_clips_the_lqr_move() {
     }
 }
 
+/// The controller of horizon 30 with |u| <= 3 and |y| <= 0.3, and its first move from `x`,
+/// which must come from a solved QP.
+fn solved_move(x: [f64; 2]) -> (Mpc, Move) {
+    let mut mpc = Mpc::new(problem(30, 3.0, 0.3)).unwrap();
+    let m = mpc.first_move(&x);
+    assert_eq!(m.status, Status::Solved, "{m:?}");
+    (mpc, m)
+}
+
 #[test]
 fn active_bounds_are_kept_and_the_solution_is_optimal() {
-    let mut mpc = Mpc::new(problem(30, 3.0, 0.3)).unwrap();
     let x = [0.25, 0.5];
-    let m = mpc.first_move(&x);
-    assert_eq!(m.status, Status::Solved);
+    let (mpc, m) = solved_move(x);
     assert!(m.iterations > 0);
     assert!(m.u.abs() <= 3.0);
     // No feasible perturbation of the optimum lowers the cost (first-order check).
@@ -122,10 +129,8 @@ fn a_copy_solves_bit_for_bit_as_the_original() {
 
 #[test]
 fn the_slope_of_the_move_matches_finite_differences() {
-    let mut mpc = Mpc::new(problem(30, 3.0, 0.3)).unwrap();
     let x = [0.2, 0.3];
-    let m = mpc.first_move(&x);
-    assert_eq!(m.status, Status::Solved);
+    let (mut mpc, m) = solved_move(x);
     let slope = mpc.move_gradient(&x, &m).unwrap();
     for i in 0..2 {
         let h = 1e-6;
