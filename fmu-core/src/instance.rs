@@ -84,11 +84,12 @@ impl MachineState {
     }
 }
 
-/// What a snapshot (FMU state) holds: everything that evolves during a run.
-#[derive(Clone)]
-pub struct State<M> {
-    pub values: Values,
-    pub model: M,
+/// What a snapshot (FMU state) holds: everything that evolves during a run, with the model's
+/// part `T`: the model itself in an instance, what it saves ([`Model::Saved`]) in a serialized
+/// FMU state, whose format is this struct's serde form: its fields in this order
+/// ([`crate::snapshot`]).
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct State<T> {
     /// A snapshot only fits an instance of the same interface.
     pub interface: Interface,
     pub machine: MachineState,
@@ -101,6 +102,25 @@ pub struct State<M> {
     /// Calculated values are stale and must be recomputed before a get.
     pub dirty: bool,
     pub terminated: bool,
+    pub values: Values,
+    pub model: T,
+}
+
+impl<T> State<T> {
+    /// The same state with `model` as its model's part.
+    pub fn with_model<U>(&self, model: U) -> State<U> {
+        State {
+            interface: self.interface,
+            machine: self.machine,
+            clock: self.clock,
+            last_successful_time: self.last_successful_time,
+            experiment: self.experiment,
+            dirty: self.dirty,
+            terminated: self.terminated,
+            values: self.values.clone(),
+            model,
+        }
+    }
 }
 
 impl<M: Model> State<M> {

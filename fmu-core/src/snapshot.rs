@@ -20,11 +20,10 @@ use serde::{Deserialize, Serialize};
 use model_description::Causality;
 use model_description::format_real as g;
 
-use crate::clock::Clock;
 use crate::instance::{Interface, MachineState, State, check_value};
 use crate::logging::{Logger, NoSink};
-use crate::model::{Experiment, Model};
-use crate::values::{Value, Values};
+use crate::model::Model;
+use crate::values::Value;
 
 /// The first bytes of every serialized FMU state of this core.
 const MAGIC: [u8; 8] = *b"FMUCORE\0";
@@ -40,36 +39,14 @@ struct Header {
     token: String,
 }
 
-/// Everything of [`State`] that evolves, with the model's [`Model::Saved`]:
-/// the content of a buffer. Public so tests can craft buffers ([`read_body`],
-/// [`write_body`]); [`deserialize`] validates what it restores.
-#[derive(Clone, Debug, Serialize, Deserialize)]
-pub struct Body<S> {
-    pub interface: Interface,
-    pub machine: MachineState,
-    pub clock: Clock,
-    pub last_successful_time: f64,
-    pub experiment: Experiment,
-    pub dirty: bool,
-    pub terminated: bool,
-    pub values: Values,
-    pub model: S,
-}
+/// The content of a buffer: the [`State`] with the model's [`Model::Saved`]. Public so tests
+/// can craft buffers ([`read_body`], [`write_body`]); [`deserialize`] validates what it
+/// restores.
+pub type Body<S> = State<S>;
 
 /// The bytes of `state`, for the model with instantiation token `token`.
 pub fn serialize<M: Model>(state: &State<M>, token: &str) -> Result<Vec<u8>, String> {
-    let body = Body {
-        interface: state.interface,
-        machine: state.machine,
-        clock: state.clock,
-        last_successful_time: state.last_successful_time,
-        experiment: state.experiment,
-        dirty: state.dirty,
-        terminated: state.terminated,
-        values: state.values.clone(),
-        model: state.model.save(),
-    };
-    write_body(&body, token)
+    write_body(&state.with_model(state.model.save()), token)
 }
 
 /// The buffer of `body`: header, body, checksum.
