@@ -8,10 +8,11 @@
 //! host never freed are freed with the instance (FreeInstance). Both front
 //! ends use these methods; only the C pointer type of a handle is theirs.
 
-use crate::instance::{Instance, State};
+use crate::instance::Instance;
 use crate::logging::Status;
 use crate::model::Model;
 use crate::snapshot;
+use crate::snapshot::State;
 
 /// What the host holds for an FMU state: the address of the state in the
 /// instance's memory, as a number (never dereferenced: it is only compared).

@@ -15,7 +15,8 @@ use crate::clock::Clock;
 use crate::fmu_states::FmuStates;
 use crate::logging::{Category, Logger, Status};
 use crate::model::{Experiment, Model, StepError};
-use crate::values::{Value, Values};
+use crate::snapshot::State;
+use crate::values::Value;
 
 /// The states of the call-sequence state machines. FMI 2.0 Co-Simulation uses
 /// Instantiated, InitializationMode, StepComplete, StepFailed, Terminated and
@@ -81,67 +82,6 @@ impl MachineState {
             self,
             MachineState::Instantiated | MachineState::InitializationMode
         )
-    }
-}
-
-/// What a snapshot (FMU state) holds: everything that evolves during a run, with the model's
-/// part `T`: the model itself in an instance, what it saves ([`Model::Saved`]) in a serialized
-/// FMU state, whose format is this struct's serde form: its fields in this order
-/// ([`crate::snapshot`]).
-#[derive(Clone, Debug, Serialize, Deserialize)]
-pub struct State<T> {
-    /// A snapshot only fits an instance of the same interface.
-    pub interface: Interface,
-    pub machine: MachineState,
-    /// The instance's time: the start plus the exactly accumulated steps.
-    pub clock: Clock,
-    /// The master's view: the communication point of the last step plus its
-    /// step size (its start, if it was discarded), as the master computes it.
-    pub last_successful_time: f64,
-    pub experiment: Experiment,
-    /// Calculated values are stale and must be recomputed before a get.
-    pub dirty: bool,
-    pub terminated: bool,
-    pub values: Values,
-    pub model: T,
-}
-
-impl<T> State<T> {
-    /// The same state with `model` as its model's part.
-    pub fn with_model<U>(&self, model: U) -> State<U> {
-        State {
-            interface: self.interface,
-            machine: self.machine,
-            clock: self.clock,
-            last_successful_time: self.last_successful_time,
-            experiment: self.experiment,
-            dirty: self.dirty,
-            terminated: self.terminated,
-            values: self.values.clone(),
-            model,
-        }
-    }
-}
-
-impl<M: Model> State<M> {
-    pub fn start(interface: Interface) -> Self {
-        let values = Values::start(M::INFO.variables);
-        State {
-            model: M::new(&values),
-            values,
-            interface,
-            machine: MachineState::Instantiated,
-            clock: Clock::default(),
-            last_successful_time: 0.0,
-            experiment: Experiment::default(),
-            dirty: true,
-            terminated: false,
-        }
-    }
-
-    /// The instance's absolute time.
-    pub fn time(&self) -> f64 {
-        self.clock.now()
     }
 }
 

@@ -26,8 +26,9 @@ pub mod values;
 
 pub use clock::Clock;
 pub use fmu_states::Handle;
-pub use instance::{Instance, Interface, MachineState, Mask, Product, State};
+pub use instance::{Instance, Interface, MachineState, Mask, Product};
 pub use logging::{Category, LogSink, Logger, NoSink, Status};
 pub use model::{EventUpdate, Experiment, Model, ModelError, StepError};
 pub use model_description;
+pub use snapshot::State;
 pub use values::{Value, Values};

@@ -1,4 +1,4 @@
-//! Serialized FMU states.
+//! FMU states: what one holds ([`State`]) and its serialized form.
 //!
 //! A buffer is `header ++ body ++ checksum`: the header and the body are
 //! [postcard](https://docs.rs/postcard) encodings of serde-derived structs, the
@@ -20,10 +20,11 @@ use serde::{Deserialize, Serialize};
 use model_description::Causality;
 use model_description::format_real as g;
 
-use crate::instance::{Interface, MachineState, State, check_value};
+use crate::clock::Clock;
+use crate::instance::{Interface, MachineState, check_value};
 use crate::logging::{Logger, NoSink};
-use crate::model::Model;
-use crate::values::Value;
+use crate::model::{Experiment, Model};
+use crate::values::{Value, Values};
 
 /// The first bytes of every serialized FMU state of this core.
 const MAGIC: [u8; 8] = *b"FMUCORE\0";
@@ -37,6 +38,66 @@ struct Header {
     magic: [u8; 8],
     format_version: u16,
     token: String,
+}
+
+/// What a snapshot (FMU state) holds: everything that evolves during a run, with the model's
+/// part `T`: the model itself in an instance, what it saves ([`Model::Saved`]) in a serialized
+/// FMU state, whose body is this struct's serde form: its fields in this order.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct State<T> {
+    /// A snapshot only fits an instance of the same interface.
+    pub interface: Interface,
+    pub machine: MachineState,
+    /// The instance's time: the start plus the exactly accumulated steps.
+    pub clock: Clock,
+    /// The master's view: the communication point of the last step plus its
+    /// step size (its start, if it was discarded), as the master computes it.
+    pub last_successful_time: f64,
+    pub experiment: Experiment,
+    /// Calculated values are stale and must be recomputed before a get.
+    pub dirty: bool,
+    pub terminated: bool,
+    pub values: Values,
+    pub model: T,
+}
+
+impl<T> State<T> {
+    /// The same state with `model` as its model's part.
+    pub fn with_model<U>(&self, model: U) -> State<U> {
+        State {
+            interface: self.interface,
+            machine: self.machine,
+            clock: self.clock,
+            last_successful_time: self.last_successful_time,
+            experiment: self.experiment,
+            dirty: self.dirty,
+            terminated: self.terminated,
+            values: self.values.clone(),
+            model,
+        }
+    }
+}
+
+impl<M: Model> State<M> {
+    pub fn start(interface: Interface) -> Self {
+        let values = Values::start(M::INFO.variables);
+        State {
+            model: M::new(&values),
+            values,
+            interface,
+            machine: MachineState::Instantiated,
+            clock: Clock::default(),
+            last_successful_time: 0.0,
+            experiment: Experiment::default(),
+            dirty: true,
+            terminated: false,
+        }
+    }
+
+    /// The instance's absolute time.
+    pub fn time(&self) -> f64 {
+        self.clock.now()
+    }
 }
 
 /// The content of a buffer: the [`State`] with the model's [`Model::Saved`]. Public so tests
