@@ -362,11 +362,17 @@ pub(crate) fn solve_lyapunov(
     f: &DMatrix<f64>,
     c: &DMatrix<f64>,
 ) -> Result<DMatrix<f64>, DesignError> {
-    let n = f.nrows();
-    let id = DMatrix::<f64>::identity(n, n);
-    let ft = f.transpose();
-    let op = id.kronecker(&ft) + ft.kronecker(&id);
-    solve_kronecker(op, c, "the Lyapunov operator of the Newton step")
+    solve_kronecker(
+        kronecker_sum(&f.transpose()),
+        c,
+        "the Lyapunov operator of the Newton step",
+    )
+}
+
+/// The Kronecker sum `I kron M + M kron I`: the operator of `D -> M D + D M'` on `vec(D)`.
+fn kronecker_sum(m: &DMatrix<f64>) -> DMatrix<f64> {
+    let id = DMatrix::<f64>::identity(m.nrows(), m.nrows());
+    id.kronecker(m) + m.kronecker(&id)
 }
 
 /// Solves the Stein (discrete Lyapunov) equation `D - F' D F = C` for symmetric C, through
@@ -386,10 +392,8 @@ pub(crate) fn solve_stein_near_identity(
     e: &DMatrix<f64>,
     c: &DMatrix<f64>,
 ) -> Result<DMatrix<f64>, DesignError> {
-    let n = e.nrows();
-    let id = DMatrix::<f64>::identity(n, n);
     let et = e.transpose();
-    let op = -(id.kronecker(&et) + et.kronecker(&id) + et.kronecker(&et));
+    let op = -(kronecker_sum(&et) + et.kronecker(&et));
     solve_kronecker(op, c, "the Stein operator of the Newton step")
 }
 
