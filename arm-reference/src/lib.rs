@@ -96,12 +96,7 @@ fn minimum_jerk(r: f64) -> f64 {
 impl Profile {
     /// The profile of the parameters, or why they describe none.
     pub fn from_values(v: &Values) -> Result<Profile, String> {
-        let shape = Shape::from_value(v.integer(Var::profile)).ok_or_else(|| {
-            format!(
-                "parameter profile = {} is not a profile",
-                v.integer(Var::profile)
-            )
-        })?;
+        let shape = Shape::of_parameter("profile", v.integer(Var::profile))?;
         let p = Profile {
             shape,
             amplitude: v.real(Var::amplitude),

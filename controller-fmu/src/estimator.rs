@@ -353,12 +353,7 @@ pub fn design_from(
     input: &DesignInput,
     design: &Design,
 ) -> Result<Option<OutputFeedback>, String> {
-    let kind = Kind::from_value(v.integer(Var::estimator)).ok_or_else(|| {
-        format!(
-            "parameter estimator = {} is not an estimator",
-            v.integer(Var::estimator)
-        )
-    })?;
+    let kind = Kind::of_parameter("estimator", v.integer(Var::estimator))?;
     let integral_action = v.boolean(Var::integral_action);
     if kind == Kind::None && !integral_action {
         return Ok(None);

@@ -5,12 +5,7 @@ use super::*;
 
 /// The design parameters as [`design::design`] takes them.
 pub fn design_input(v: &Values) -> Result<DesignInput, String> {
-    let method = Method::from_value(v.integer(Var::design)).ok_or_else(|| {
-        format!(
-            "parameter design = {} is not a design method",
-            v.integer(Var::design)
-        )
-    })?;
+    let method = Method::of_parameter("design", v.integer(Var::design))?;
     let pole = |re: Var, im: Var| Complex::new(v.real(re), v.real(im));
     Ok(DesignInput {
         method,
@@ -52,11 +47,8 @@ pub fn swing_up_input(v: &Values, plant: Params) -> SwingUp {
 
 /// Whether the parameter strategy is swing_up (anything but 0 and 1 is refused).
 pub(crate) fn swing_up_strategy(v: &Values) -> Result<bool, String> {
-    let value = v.integer(Var::strategy);
-    match Strategy::from_value(value) {
-        Some(strategy) => Ok(strategy == Strategy::SwingUp),
-        None => Err(format!("parameter strategy = {value} is not a strategy")),
-    }
+    let strategy = Strategy::of_parameter("strategy", v.integer(Var::strategy))?;
+    Ok(strategy == Strategy::SwingUp)
 }
 
 /// The parameters whose value alone makes the exit of initialization fail, as `name = value`:

@@ -675,7 +675,7 @@ macro_rules! declare_variables {
 
 /// Declares a Rust enum and the FMI enumeration type whose values it is, from one
 /// list: each item's Rust name, value, FMI name and description. The enum gets
-/// `from_value`, the item of an FMI value.
+/// `from_value`, the item of an FMI value, and `of_parameter`, the same as a `Result`.
 ///
 /// ```
 /// use model_description::declare_enumeration;
@@ -688,6 +688,10 @@ macro_rules! declare_variables {
 /// }
 /// assert_eq!(Speed::from_value(1), Some(Speed::Fast));
 /// assert_eq!(Speed::from_value(2), None);
+/// assert_eq!(
+///     Speed::of_parameter("speed", 2).unwrap_err(),
+///     "parameter speed = 2 is not an item of Speed"
+/// );
 /// assert_eq!(SPEED.items[1].name, "fast");
 /// assert_eq!(SPEED.items[1].value, Speed::Fast as i32);
 /// ```
@@ -709,6 +713,14 @@ macro_rules! declare_enumeration {
             /// The item whose value is `value`, if one.
             pub fn from_value(value: i32) -> Option<$enum_name> {
                 [$($enum_name::$item),*].into_iter().find(|item| *item as i32 == value)
+            }
+
+            /// The item the parameter `name` holds as `value`, or the refusal naming both (the
+            /// setters refuse any other value: this is a model's last line of defence).
+            pub fn of_parameter(name: &str, value: i32) -> Result<$enum_name, String> {
+                Self::from_value(value).ok_or_else(|| {
+                    format!("parameter {name} = {value} is not an item of {}", $type_name)
+                })
             }
         }
 
