@@ -28,7 +28,7 @@ pub use estimator::ESTIMATOR_KIND;
 use estimator::{
     ANGLE_VARIANCE, EstimatorState, INTEGRAL_GAIN, Kind, OutputFeedback, VOLTAGE_VARIANCE,
 };
-use fmu_core::{Experiment, Logger, Model, ModelError, StepError, Values};
+use fmu_core::{Experiment, Logger, Model, ModelError, Partials, StepError, Values};
 use model_description::{
     Capabilities,
     Causality::{CalculatedParameter, Input, Output, Parameter},
@@ -403,13 +403,7 @@ impl Model for Controller {
     /// u is linear in the inputs: -K (x - x_ref) at a sample instant unless it is
     /// limited by u_max, and held (no dependence) in between. effort and cost do
     /// not depend on the inputs at the same instant.
-    fn partials(
-        &mut self,
-        v: &Values,
-        unknowns: &[usize],
-        knowns: &[usize],
-        jacobian: &mut [f64],
-    ) -> Result<(), String> {
+    fn partials(&mut self, v: &Values, partials: &mut Partials<'_>) -> Result<(), String> {
         let mut gradient = [0.0; 5];
         let sampled = !self.initialized || self.is_sample_instant();
         let x = STATE.map(|s| v.real(s));
@@ -478,12 +472,13 @@ impl Model for Controller {
                 .position(|i| i.index() == known)
                 .ok_or_else(|| format!("{} is not an input", VARIABLES[known].name))
         };
-        let columns = knowns
+        let columns = partials
+            .knowns
             .iter()
             .map(|&known| column(known))
             .collect::<Result<Vec<_>, _>>()?;
-        for (i, &unknown) in unknowns.iter().enumerate() {
-            let row = &mut jacobian[i * knowns.len()..(i + 1) * knowns.len()];
+        for (i, &unknown) in partials.unknowns.iter().enumerate() {
+            let row = partials.row(i);
             if unknown == Var::u.index() {
                 for (slot, &column) in row.iter_mut().zip(&columns) {
                     *slot = gradient[column];

@@ -14,7 +14,7 @@ use crate::checks::{Access, settable};
 use crate::clock::Clock;
 use crate::fmu_states::FmuStates;
 use crate::logging::{Category, Logger, Status};
-use crate::model::{Experiment, Model, StepError};
+use crate::model::{Experiment, Model, Partials, StepError};
 use crate::snapshot::State;
 use crate::values::Value;
 
@@ -729,9 +729,10 @@ impl<M: Model> Instance<M> {
         let unknowns: Vec<usize> = unknowns.iter().map(|&vr| vr as usize).collect();
         let knowns: Vec<usize> = knowns.iter().map(|&vr| vr as usize).collect();
         let mut jacobian = vec![0.0; unknowns.len() * knowns.len()];
+        let mut partials = Partials::new(&unknowns, &knowns, &mut jacobian);
         self.state
             .model
-            .partials(&self.state.values, &unknowns, &knowns, &mut jacobian)
+            .partials(&self.state.values, &mut partials)
             .map_err(|why| self.fail(Status::Error, &format!("{function}: {why}")))?;
         Ok(jacobian)
     }

@@ -28,7 +28,7 @@ pub use clock::Clock;
 pub use fmu_states::Handle;
 pub use instance::{Instance, Interface, MachineState, Mask, Product};
 pub use logging::{Category, LogSink, Logger, NoSink, Status};
-pub use model::{EventUpdate, Experiment, Model, ModelError, StepError};
+pub use model::{EventUpdate, Experiment, Model, ModelError, Partials, StepError};
 pub use model_description;
 pub use snapshot::State;
 pub use values::{Value, Values};

@@ -60,6 +60,34 @@ pub struct EventUpdate {
     pub next_event_time: Option<f64>,
 }
 
+/// The partial derivatives a model is asked for ([`Model::partials`]): one row per unknown,
+/// one entry per known, `d(unknowns[i]) / d(knowns[j])` (indices are value references, all
+/// Real).
+pub struct Partials<'a> {
+    pub unknowns: &'a [usize],
+    pub knowns: &'a [usize],
+    /// Row-major, `unknowns.len()` rows of `knowns.len()` entries.
+    jacobian: &'a mut [f64],
+}
+
+impl<'a> Partials<'a> {
+    /// A request whose answer goes in `jacobian`, zeros of `unknowns.len() * knowns.len()`.
+    pub fn new(unknowns: &'a [usize], knowns: &'a [usize], jacobian: &'a mut [f64]) -> Self {
+        assert_eq!(jacobian.len(), unknowns.len() * knowns.len());
+        Partials {
+            unknowns,
+            knowns,
+            jacobian,
+        }
+    }
+
+    /// The entries of unknown `i`, one per known.
+    pub fn row(&mut self, i: usize) -> &mut [f64] {
+        let n = self.knowns.len();
+        &mut self.jacobian[i * n..(i + 1) * n]
+    }
+}
+
 /// A model behind any FMI front end.
 ///
 /// The core owns the [`Values`] and the call-sequence state machine; the model
@@ -161,19 +189,11 @@ pub trait Model: Clone + 'static {
         false
     }
 
-    /// The partial derivatives `jacobian[i * knowns.len() + j] =
-    /// d(unknowns[i]) / d(knowns[j])` at the current values (indices are value
-    /// references, all Real). The core multiplies with the seed vector, so each
-    /// front end's directional (and adjoint) derivative is the same product.
+    /// Fills `partials` at the current values. The core multiplies with the seed vector, so
+    /// each front end's directional (and adjoint) derivative is the same product.
     /// The default declines: providesDirectionalDerivative = false.
-    fn partials(
-        &mut self,
-        values: &Values,
-        unknowns: &[usize],
-        knowns: &[usize],
-        jacobian: &mut [f64],
-    ) -> Result<(), String> {
-        let _ = (values, unknowns, knowns, jacobian);
+    fn partials(&mut self, values: &Values, partials: &mut Partials<'_>) -> Result<(), String> {
+        let _ = (values, partials);
         Err("not provided (providesDirectionalDerivative = false)".into())
     }
 

@@ -13,7 +13,7 @@ mod variables;
 
 pub use variables::*;
 
-use fmu_core::{Experiment, Logger, Model, ModelError, StepError, Values};
+use fmu_core::{Experiment, Logger, Model, ModelError, Partials, StepError, Values};
 use model_description::{
     Capabilities,
     Causality::{CalculatedParameter, Input, Local, Output, Parameter},
@@ -195,22 +195,17 @@ impl Model for Plant {
         self.x = State::from_column_slice(x);
     }
 
-    fn partials(
-        &mut self,
-        v: &Values,
-        unknowns: &[usize],
-        knowns: &[usize],
-        jacobian: &mut [f64],
-    ) -> Result<(), String> {
+    fn partials(&mut self, v: &Values, partials: &mut Partials<'_>) -> Result<(), String> {
         let rhs_jacobian = self.jacobian(v.real(Var::u), v.real(Var::tau_dist));
-        let columns = knowns
+        let columns = partials
+            .knowns
             .iter()
             .map(|&known| known_column(known))
             .collect::<Result<Vec<_>, _>>()?;
-        for (i, &unknown) in unknowns.iter().enumerate() {
-            let row = self.jacobian_row(unknown, &rhs_jacobian)?;
-            for (j, &column) in columns.iter().enumerate() {
-                jacobian[i * knowns.len() + j] = row[column];
+        for (i, &unknown) in partials.unknowns.iter().enumerate() {
+            let derivatives = self.jacobian_row(unknown, &rhs_jacobian)?;
+            for (slot, &column) in partials.row(i).iter_mut().zip(&columns) {
+                *slot = derivatives[column];
             }
         }
         Ok(())
