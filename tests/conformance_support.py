@@ -549,6 +549,11 @@ _ALL_CS = set(CS_STATES)
 _ALL_ME = set(ME_STATES)
 _CS_GET = {"initializationMode", "stepComplete", "stepFailed", "terminated", "error"}
 _ME_GET = {"initializationMode", "eventMode", "continuousTimeMode", "terminated", "error"}
+# functions that the tables treat alike
+_GETTERS = ("fmi2GetReal", "fmi2GetInteger", "fmi2GetBoolean", "fmi2GetString")
+_DISCRETE_SETTERS = ("fmi2SetInteger", "fmi2SetBoolean", "fmi2SetString")
+_FMU_STATE_FUNCTIONS = ("fmi2GetFMUstate", "fmi2SetFMUstate", "fmi2FreeFMUstate", "fmi2SerializedFMUstateSize",
+                        "fmi2SerializeFMUstate", "fmi2DeSerializeFMUstate")
 
 CS_ALLOWED = {
     "fmi2GetTypesPlatform": _ALL_CS,
@@ -560,20 +565,10 @@ CS_ALLOWED = {
     "fmi2ExitInitializationMode": {"initializationMode"},
     "fmi2Terminate": {"stepComplete", "stepFailed"},
     "fmi2Reset": _ALL_CS,
-    "fmi2GetReal": _CS_GET,
-    "fmi2GetInteger": _CS_GET,
-    "fmi2GetBoolean": _CS_GET,
-    "fmi2GetString": _CS_GET,
+    **dict.fromkeys(_GETTERS, _CS_GET),
     "fmi2SetReal": {"instantiated", "initializationMode", "stepComplete"},
-    "fmi2SetInteger": {"instantiated", "initializationMode", "stepComplete"},
-    "fmi2SetBoolean": {"instantiated", "initializationMode", "stepComplete"},
-    "fmi2SetString": {"instantiated", "initializationMode", "stepComplete"},
-    "fmi2GetFMUstate": _ALL_CS,
-    "fmi2SetFMUstate": _ALL_CS,
-    "fmi2FreeFMUstate": _ALL_CS,
-    "fmi2SerializedFMUstateSize": _ALL_CS,
-    "fmi2SerializeFMUstate": _ALL_CS,
-    "fmi2DeSerializeFMUstate": _ALL_CS,
+    **dict.fromkeys(_DISCRETE_SETTERS, {"instantiated", "initializationMode", "stepComplete"}),
+    **dict.fromkeys(_FMU_STATE_FUNCTIONS, _ALL_CS),
     "fmi2GetDirectionalDerivative": _CS_GET,
     "fmi2SetRealInputDerivatives": {"instantiated", "initializationMode", "stepComplete"},
     "fmi2GetRealOutputDerivatives": {"stepComplete", "stepFailed", "terminated", "error"},
@@ -598,21 +593,11 @@ ME_ALLOWED = {
     "fmi2ExitInitializationMode": {"initializationMode"},
     "fmi2Terminate": {"eventMode", "continuousTimeMode"},
     "fmi2Reset": _ALL_ME,
-    "fmi2GetReal": _ME_GET,
-    "fmi2GetInteger": _ME_GET,
-    "fmi2GetBoolean": _ME_GET,
-    "fmi2GetString": _ME_GET,
+    **dict.fromkeys(_GETTERS, _ME_GET),
     # footnote 5: in continuous-time mode only for continuous inputs, which are Real
     "fmi2SetReal": {"instantiated", "initializationMode", "eventMode", "continuousTimeMode"},
-    "fmi2SetInteger": {"instantiated", "initializationMode", "eventMode"},
-    "fmi2SetBoolean": {"instantiated", "initializationMode", "eventMode"},
-    "fmi2SetString": {"instantiated", "initializationMode", "eventMode"},
-    "fmi2GetFMUstate": _ALL_ME,
-    "fmi2SetFMUstate": _ALL_ME,
-    "fmi2FreeFMUstate": _ALL_ME,
-    "fmi2SerializedFMUstateSize": _ALL_ME,
-    "fmi2SerializeFMUstate": _ALL_ME,
-    "fmi2DeSerializeFMUstate": _ALL_ME,
+    **dict.fromkeys(_DISCRETE_SETTERS, {"instantiated", "initializationMode", "eventMode"}),
+    **dict.fromkeys(_FMU_STATE_FUNCTIONS, _ALL_ME),
     "fmi2GetDirectionalDerivative": _ME_GET,
     "fmi2EnterEventMode": {"eventMode", "continuousTimeMode"},
     "fmi2NewDiscreteStates": {"eventMode"},

@@ -14,6 +14,7 @@ import os
 import random
 from ctypes import byref, c_char_p, c_size_t, c_void_p
 from pathlib import Path
+from types import SimpleNamespace
 
 import pytest
 
@@ -270,50 +271,37 @@ def test_null_component_is_an_error_in_every_function():
     assert_unchanged(plant, "stepComplete")
 
 
-def null_pointer_calls(raw, c):
-    """fmi2 calls on a live instance `c` with one required pointer NULL."""
+def valid_pointers(raw, c):
+    """Valid arguments for the pointers of the calls below that are not NULL: an FMU state of
+    the live instance `c`, a size and a buffer of 4096 bytes."""
     state = c_void_p()
     assert raw.fmi2GetFMUstate(c, byref(state)) == OK and state
-    size = c_size_t()
-    buffer = ctypes.create_string_buffer(4096)
-    return {
-        "GetFMUstate state": lambda: raw.fmi2GetFMUstate(c, None),
-        "SetFMUstate state": lambda: raw.fmi2SetFMUstate(c, None),
-        "FreeFMUstate state": lambda: raw.fmi2FreeFMUstate(c, None),
-        "SerializedFMUstateSize state": lambda: raw.fmi2SerializedFMUstateSize(c, None, byref(size)),
-        "SerializedFMUstateSize size": lambda: raw.fmi2SerializedFMUstateSize(c, state, None),
-        "SerializeFMUstate state": lambda: raw.fmi2SerializeFMUstate(c, None, buffer, 4096),
-        "SerializeFMUstate buffer": lambda: raw.fmi2SerializeFMUstate(c, state, None, 4096),
-        "DeSerializeFMUstate buffer": lambda: raw.fmi2DeSerializeFMUstate(c, None, 100, byref(c_void_p())),
-        "DeSerializeFMUstate state": lambda: raw.fmi2DeSerializeFMUstate(c, buffer, 100, None),
-        "GetRealStatus value": lambda: raw.fmi2GetRealStatus(c, LAST_SUCCESSFUL_TIME, None),
-        "GetBooleanStatus value": lambda: raw.fmi2GetBooleanStatus(c, TERMINATED, None),
-        "SetDebugLogging categories": lambda: raw.fmi2SetDebugLogging(c, 1, 2, None),
-    }
+    return SimpleNamespace(state=state, size=c_size_t(), buffer=ctypes.create_string_buffer(4096))
 
 
-NULL_POINTER_CASES = [
-    "GetFMUstate state",
-    "SetFMUstate state",
-    "FreeFMUstate state",
-    "SerializedFMUstateSize state",
-    "SerializedFMUstateSize size",
-    "SerializeFMUstate state",
-    "SerializeFMUstate buffer",
-    "DeSerializeFMUstate buffer",
-    "DeSerializeFMUstate state",
-    "GetRealStatus value",
-    "GetBooleanStatus value",
-    "SetDebugLogging categories",
-]
+# fmi2 calls on a live instance `c` with one required pointer NULL, the others from valid_pointers
+NULL_POINTER_CALLS = {
+    "GetFMUstate state": lambda raw, c, p: raw.fmi2GetFMUstate(c, None),
+    "SetFMUstate state": lambda raw, c, p: raw.fmi2SetFMUstate(c, None),
+    "FreeFMUstate state": lambda raw, c, p: raw.fmi2FreeFMUstate(c, None),
+    "SerializedFMUstateSize state": lambda raw, c, p: raw.fmi2SerializedFMUstateSize(c, None, byref(p.size)),
+    "SerializedFMUstateSize size": lambda raw, c, p: raw.fmi2SerializedFMUstateSize(c, p.state, None),
+    "SerializeFMUstate state": lambda raw, c, p: raw.fmi2SerializeFMUstate(c, None, p.buffer, 4096),
+    "SerializeFMUstate buffer": lambda raw, c, p: raw.fmi2SerializeFMUstate(c, p.state, None, 4096),
+    "DeSerializeFMUstate buffer": lambda raw, c, p: raw.fmi2DeSerializeFMUstate(c, None, 100, byref(c_void_p())),
+    "DeSerializeFMUstate state": lambda raw, c, p: raw.fmi2DeSerializeFMUstate(c, p.buffer, 100, None),
+    "GetRealStatus value": lambda raw, c, p: raw.fmi2GetRealStatus(c, LAST_SUCCESSFUL_TIME, None),
+    "GetBooleanStatus value": lambda raw, c, p: raw.fmi2GetBooleanStatus(c, TERMINATED, None),
+    "SetDebugLogging categories": lambda raw, c, p: raw.fmi2SetDebugLogging(c, 1, 2, None),
+}
 
 
 @isolated
-@pytest.mark.parametrize("case", NULL_POINTER_CASES)
+@pytest.mark.parametrize("case", list(NULL_POINTER_CALLS))
 def test_null_pointer_argument_is_an_error(case):
     plant = plant_in("stepComplete")
-    call = null_pointer_calls(RawApi(), plant.component)[case]
-    assert call() == ERROR
+    raw = RawApi()
+    assert NULL_POINTER_CALLS[case](raw, plant.component, valid_pointers(raw, plant.component)) == ERROR
     plant.log.expect("NULL")
     assert_unchanged(plant, "stepComplete")
 
