@@ -346,16 +346,17 @@ def main(argv=None):
     threads = args.threads or (1 if args.scheduler else max(1, cores() // args.workers))
     # The bound is measured here, on this machine's cores, just before and just after the sweep:
     # a machine whose speed changes meanwhile shows it as the difference of the two.
-    bounded = (args.engine or default_engine()) == "native" and not args.scheduler
+    engine = args.engine or default_engine()
+    bounded = engine == "native" and not args.scheduler
     points = benchmark_points(args.runs, args.stop_time)
     before = fmus_alone_per_run(points) if bounded else None
     try:
-        seconds, table = benchmark(args.runs, args.engine, args.scheduler, args.workers, args.stop_time, threads)
+        seconds, table = benchmark(args.runs, engine, args.scheduler, args.workers, args.stop_time, threads)
     except ConnectionError as e:
         print(f"error: {e}", file=sys.stderr)
         return 1
     ok = int((table["status"] == "ok").sum())
-    engine = table["engine"].iloc[0]
+    engine = table["engine"].iloc[0]  # the engine the runs report
     where = args.scheduler or f"a LocalCluster of {args.workers} workers x {threads} threads"
     print(f"{args.runs} runs of {args.stop_time:g} s (LQR Q3, 1 ms steps, {engine} engine, metrics included) on "
           f"{where}: {seconds:.1f} s wall time, {1e3 * seconds / args.runs:.2f} ms per run, {ok} ok")
