@@ -71,9 +71,9 @@ pub struct Partials<'a> {
 }
 
 impl<'a> Partials<'a> {
-    /// A request whose answer goes in `jacobian`, zeros of `unknowns.len() * knowns.len()`.
+    /// A request whose answer goes in `jacobian`, of `unknowns.len() * knowns.len()` entries.
     pub fn new(unknowns: &'a [usize], knowns: &'a [usize], jacobian: &'a mut [f64]) -> Self {
-        assert_eq!(jacobian.len(), unknowns.len() * knowns.len());
+        debug_assert_eq!(jacobian.len(), unknowns.len() * knowns.len());
         Partials {
             unknowns,
             knowns,
