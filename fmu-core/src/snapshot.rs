@@ -191,7 +191,8 @@ fn restore<M: Model>(body: Body<M::Saved>) -> Result<State<M>, String> {
             variables.len()
         ));
     }
-    let mut state = State::<M>::start(body.interface);
+    // The setters' checks ask a model made from the start values, as in a fresh instance.
+    let fresh = M::new(&Values::start(variables));
     for (vr, (v, value)) in variables.iter().zip(body.values.as_slice()).enumerate() {
         if !value.fits(v) {
             return Err(format!("the value of {} has the wrong type", v.name));
@@ -199,7 +200,7 @@ fn restore<M: Model>(body: Body<M::Saved>) -> Result<State<M>, String> {
         // Parameters and inputs must be values a setter would have accepted;
         // calculated values must be the model's (below).
         if v.has_start()
-            && let Err(why) = check_value(&state.model, v, vr, *value)
+            && let Err(why) = check_value(&fresh, v, vr, *value)
         {
             return Err(format!("invalid value of {} in the buffer: {why}", v.name));
         }
@@ -221,14 +222,7 @@ fn restore<M: Model>(body: Body<M::Saved>) -> Result<State<M>, String> {
             .exit_initialization(&mut values, &body.experiment, &silent)
             .map_err(|why| format!("the parameters in the buffer are refused: {}", why.0))?;
     }
-    state.machine = body.machine;
-    state.clock = body.clock;
-    state.last_successful_time = body.last_successful_time;
-    state.experiment = body.experiment;
-    state.dirty = body.dirty;
-    state.terminated = body.terminated;
-    state.values = body.values;
-    state.model = M::new(&state.values);
+    let mut state = body.with_model(M::new(&body.values));
     state
         .model
         .restore(body.model, &state.values)
