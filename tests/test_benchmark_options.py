@@ -15,9 +15,11 @@ from rip import bench, gym_bench, instruction_bench, mpc_bench
     (gym_bench.main, ["--seconds", "nan"], "--seconds positive"),
     (mpc_bench.main, ["--grid", "1"], "--grid 1: at least 2 points per axis"),
     (instruction_bench.main, ["--runs", "0"], "argument --runs: '0': a count needs at least 1 run"),
-    (instruction_bench.main, ["--stop-time", "0.0015"], "--stop-time 0.0015: must be a whole number of 1 ms steps"),
-    (instruction_bench.main, ["--stop-time", "0.001"], "--stop-time 0.001: must be a whole number of 1 ms steps, "
-                                                       "at least 2"),
+    (instruction_bench.main, ["--stop-time", "0.0015"], "--stop-time 0.0015: stop_time - start_time = 0.0015 is not "
+                                                        "a multiple of step = 0.001"),
+    (instruction_bench.main, ["--stop-time", "0.001"], "--stop-time 0.001: at least 2 steps of 1 ms"),
+    (instruction_bench.main, ["--stop-time", "inf"], "--stop-time inf: stop_time = inf: must be a finite number"),
+    (instruction_bench.main, ["--stop-time", "-1"], "--stop-time -1: stop_time = -1.0 must be after start_time"),
 ])
 def test_a_benchmark_refuses_an_option_that_measures_nothing(capsys, main, argv, message):
     with pytest.raises(SystemExit) as e:

@@ -23,7 +23,7 @@ import shutil
 import subprocess
 import sys
 
-from .engine import ROOT
+from .engine import ROOT, grid_steps
 from .sweep import whole_number
 
 EXAMPLE = ROOT / "target" / "release" / "examples" / "loop_instructions"
@@ -79,8 +79,12 @@ def main(argv=None):
     p.add_argument("--ordering", choices=ORDERINGS, action="append",
                    help="the orderings to count (default: all three)")
     args = p.parse_args(argv)
-    if not (args.stop_time >= 2 * STEP and abs(args.stop_time / STEP - round(args.stop_time / STEP)) < 1e-9):
-        p.error(f"--stop-time {args.stop_time:g}: must be a whole number of 1 ms steps, at least 2")
+    try:
+        n_steps = grid_steps("gauss-seidel", args.stop_time, STEP, 0.0)  # the runs' grid: 1 ms steps from 0
+    except ValueError as e:
+        p.error(f"--stop-time {args.stop_time:g}: {e}")
+    if n_steps < 2:
+        p.error(f"--stop-time {args.stop_time:g}: at least 2 steps of 1 ms (a figure is a run less one of one step)")
     if shutil.which("valgrind") is None:
         p.error("valgrind is not installed (Debian: apt-get install valgrind; ./scripts/system-deps.sh does it)")
     try:
