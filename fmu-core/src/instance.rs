@@ -21,17 +21,18 @@ use crate::values::Value;
 /// The states of the call-sequence state machines. FMI 2.0 Co-Simulation uses
 /// Instantiated, InitializationMode, StepComplete, StepFailed, Terminated and
 /// Error; Model Exchange replaces the step states by EventMode and
-/// ContinuousTimeMode. FMI 3.0's StepMode is StepComplete here.
+/// ContinuousTimeMode. FMI 3.0's StepMode is StepComplete here. Each state is
+/// one bit, so that a [`Mask`] holds a set of them.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
 pub enum MachineState {
-    Instantiated = 1,
-    InitializationMode = 2,
-    StepComplete = 4,
-    StepFailed = 8,
-    Terminated = 16,
-    Error = 32,
-    EventMode = 64,
-    ContinuousTimeMode = 128,
+    Instantiated = 1 << 0,
+    InitializationMode = 1 << 1,
+    StepComplete = 1 << 2,
+    StepFailed = 1 << 3,
+    Terminated = 1 << 4,
+    Error = 1 << 5,
+    EventMode = 1 << 6,
+    ContinuousTimeMode = 1 << 7,
 }
 
 /// A set of machine states (bits of [`MachineState`]) in which a function may be called.

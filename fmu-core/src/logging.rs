@@ -15,15 +15,16 @@ pub enum Status {
     Fatal,
 }
 
-/// Index of a category in [`LOG_CATEGORIES`].
+/// A log category, declared in the order of [`LOG_CATEGORIES`]: its
+/// discriminant is its index there.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Category {
-    StatusWarning = 0,
-    StatusDiscard = 1,
-    StatusError = 2,
-    StatusFatal = 3,
-    Calls = 4,
-    Events = 5,
+    StatusWarning,
+    StatusDiscard,
+    StatusError,
+    StatusFatal,
+    Calls,
+    Events,
 }
 
 impl Category {
@@ -138,5 +139,29 @@ impl Logger {
 
     pub fn event(&self, message: &str) {
         self.log(Status::Ok, Category::Events, message);
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Each category is named by its own entry of the table: the order of the
+    /// enum and of LOG_CATEGORIES agree.
+    #[test]
+    fn categories_name_their_own_entries() {
+        let categories = [
+            (Category::StatusWarning, "StatusWarning"),
+            (Category::StatusDiscard, "StatusDiscard"),
+            (Category::StatusError, "StatusError"),
+            (Category::StatusFatal, "StatusFatal"),
+            (Category::Calls, "Calls"),
+            (Category::Events, "Events"),
+        ];
+        assert_eq!(categories.len(), LOG_CATEGORIES.len());
+        for (category, variant) in categories {
+            assert_eq!(category.name(), format!("log{variant}"));
+            assert_eq!(format!("{category:?}"), variant);
+        }
     }
 }
