@@ -9,13 +9,15 @@ use fmu_core::{Category, Instance, Interface, LogSink, Logger, Model, Status, bo
 use crate::ffi::*;
 
 /// The C status of a core status.
-pub fn c_status(status: Status) -> fmi2Status {
-    match status {
-        Status::Ok => fmi2Status::fmi2OK,
-        Status::Warning => fmi2Status::fmi2Warning,
-        Status::Discard => fmi2Status::fmi2Discard,
-        Status::Error => fmi2Status::fmi2Error,
-        Status::Fatal => fmi2Status::fmi2Fatal,
+impl From<Status> for fmi2Status {
+    fn from(status: Status) -> Self {
+        match status {
+            Status::Ok => fmi2Status::fmi2OK,
+            Status::Warning => fmi2Status::fmi2Warning,
+            Status::Discard => fmi2Status::fmi2Discard,
+            Status::Error => fmi2Status::fmi2Error,
+            Status::Fatal => fmi2Status::fmi2Fatal,
+        }
     }
 }
 
@@ -29,8 +31,8 @@ pub fn c_boolean(b: bool) -> fmi2Boolean {
 }
 
 pub use fmu_core::boundary::{
-    Text, c_str, category_names, derivative, derivative_arrays, handle, need, null_argument, slice,
-    slice_mut, state_pointer,
+    Text, c_str, category_names, derivative, derivative_arrays, guarded, handle, need,
+    null_argument, slice, slice_mut, state_pointer,
 };
 
 /// The instance behind `c`.
@@ -41,16 +43,6 @@ pub use fmu_core::boundary::{
 pub unsafe fn instance<'a, M: Model>(c: fmi2Component) -> Option<&'a mut Instance<M>> {
     // SAFETY: per the contract.
     unsafe { c.cast::<Instance<M>>().as_mut() }
-}
-
-/// [`fmu_core::boundary::guarded`], with the FMI 2.0 status.
-pub fn guarded<M: Model>(
-    inst: Option<&mut Instance<M>>,
-    function: &'static str,
-    mask: fmu_core::Mask,
-    body: impl FnOnce(&mut Instance<M>) -> Result<Status, Status>,
-) -> fmi2Status {
-    c_status(boundary::guarded(inst, function, mask, body))
 }
 
 /// The host's logger callback, for one instance.
@@ -87,7 +79,7 @@ impl LogSink for Callback {
             logger(
                 self.environment,
                 self.instance_name.as_ptr(),
-                c_status(status),
+                status.into(),
                 category.as_ptr(),
                 text.as_ptr(),
             )

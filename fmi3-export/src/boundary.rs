@@ -4,19 +4,21 @@
 
 use std::ffi::CString;
 
-use fmu_core::{Category, Instance, Interface, LogSink, Logger, Model, Status, Value, boundary};
+use fmu_core::{Category, Instance, Interface, LogSink, Logger, Model, Status, Value};
 use model_description::{Kind, ValueType};
 
 use crate::ffi::*;
 
 /// The C status of a core status.
-pub fn c_status(status: Status) -> fmi3Status {
-    match status {
-        Status::Ok => fmi3Status::fmi3OK,
-        Status::Warning => fmi3Status::fmi3Warning,
-        Status::Discard => fmi3Status::fmi3Discard,
-        Status::Error => fmi3Status::fmi3Error,
-        Status::Fatal => fmi3Status::fmi3Fatal,
+impl From<Status> for fmi3Status {
+    fn from(status: Status) -> Self {
+        match status {
+            Status::Ok => fmi3Status::fmi3OK,
+            Status::Warning => fmi3Status::fmi3Warning,
+            Status::Discard => fmi3Status::fmi3Discard,
+            Status::Error => fmi3Status::fmi3Error,
+            Status::Fatal => fmi3Status::fmi3Fatal,
+        }
     }
 }
 
@@ -32,8 +34,8 @@ pub fn c_boolean(b: bool) -> fmi3Boolean {
 }
 
 pub use fmu_core::boundary::{
-    Text, c_str, category_names, derivative, derivative_arrays, handle, need, null_argument, slice,
-    slice_mut, state_pointer, unsupported,
+    Text, c_str, category_names, derivative, derivative_arrays, guarded, handle, need,
+    null_argument, slice, slice_mut, state_pointer, unsupported,
 };
 
 /// An array of `fmi3Boolean` from the host, read as bytes (non-zero = true).
@@ -73,16 +75,6 @@ pub fn same_length<M: Model>(
     }
 }
 
-/// [`fmu_core::boundary::guarded`], with the FMI 3.0 status.
-pub fn guarded<M: Model>(
-    inst: Option<&mut Instance<M>>,
-    function: &'static str,
-    mask: fmu_core::Mask,
-    body: impl FnOnce(&mut Instance<M>) -> Result<Status, Status>,
-) -> fmi3Status {
-    c_status(boundary::guarded(inst, function, mask, body))
-}
-
 /// The host's logger callback, for one instance.
 struct Callback {
     log_message: Option<fmi3LogMessageCallback>,
@@ -106,7 +98,7 @@ impl LogSink for Callback {
         unsafe {
             log_message(
                 self.environment,
-                c_status(status),
+                status.into(),
                 category.as_ptr(),
                 text.as_ptr(),
             )

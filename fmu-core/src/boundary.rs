@@ -191,15 +191,16 @@ fn panic_text(payload: Box<dyn std::any::Any + Send>) -> String {
 /// Runs `body` on the instance, if the call is allowed in its state (`mask`),
 /// inside `catch_unwind`: a panic puts the instance in the error state and
 /// returns an error, it never unwinds into the host. A NULL instance is an
-/// error (there is no logger to say so).
-pub fn guarded<M: Model>(
+/// error (there is no logger to say so). The status is returned as the front
+/// end's C status `S`.
+pub fn guarded<M: Model, S: From<Status>>(
     inst: Option<&mut Instance<M>>,
     function: &'static str,
     mask: Mask,
     body: impl FnOnce(&mut Instance<M>) -> Result<Status, Status>,
-) -> Status {
+) -> S {
     let Some(inst) = inst else {
-        return Status::Error;
+        return Status::Error.into();
     };
     let result = catch_unwind(AssertUnwindSafe(|| {
         inst.log_call(|| format!("{function} in state {:?}", inst.machine()));
@@ -207,10 +208,10 @@ pub fn guarded<M: Model>(
         body(&mut *inst)
     }));
     match result {
-        Ok(Ok(status) | Err(status)) => status,
+        Ok(Ok(status) | Err(status)) => status.into(),
         Err(payload) => {
             inst.poison(function, &panic_text(payload));
-            Status::Error
+            Status::Error.into()
         }
     }
 }
