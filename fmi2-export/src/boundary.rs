@@ -4,7 +4,7 @@
 
 use std::ffi::{CString, c_int};
 
-use fmu_core::{Category, Instance, Interface, LogSink, Logger, Model, Status, boundary};
+use fmu_core::{Category, Instance, Interface, LogSink, Logger, Model, NoSink, Status, boundary};
 
 use crate::ffi::*;
 
@@ -45,9 +45,9 @@ pub unsafe fn instance<'a, M: Model>(c: fmi2Component) -> Option<&'a mut Instanc
     unsafe { c.cast::<Instance<M>>().as_mut() }
 }
 
-/// The host's logger callback, for one instance.
+/// The host's logger callback, for one instance (a host without one gets [`NoSink`]).
 struct Callback {
-    logger: Option<fmi2CallbackLogger>,
+    logger: fmi2CallbackLogger,
     environment: fmi2ComponentEnvironment,
     instance_name: CString,
 }
@@ -67,16 +67,13 @@ fn c_message(text: &str) -> CString {
 
 impl LogSink for Callback {
     fn emit(&self, status: Status, category: Category, message: &str) {
-        let Some(logger) = self.logger else {
-            return;
-        };
         let category = c_message(category.name());
         let text = c_message(message);
         // SAFETY: the host gave us this callback for this purpose; every
         // string is NUL-terminated and outlives the call, and the message has
         // no conversion specifications left, so no variadic argument is read.
         unsafe {
-            logger(
+            (self.logger)(
                 self.environment,
                 self.instance_name.as_ptr(),
                 status.into(),
@@ -106,12 +103,15 @@ pub fn instantiate<M: Model>(
     logging_on: bool,
 ) -> Option<Box<Instance<M>>> {
     let callbacks = callbacks?;
-    let sink = Callback {
-        logger: callbacks.logger,
-        environment: callbacks.component_environment,
-        instance_name: CString::new(shown(instance_name)).unwrap_or_default(),
+    let sink: Box<dyn LogSink> = match callbacks.logger {
+        Some(logger) => Box::new(Callback {
+            logger,
+            environment: callbacks.component_environment,
+            instance_name: CString::new(shown(instance_name)).unwrap_or_default(),
+        }),
+        None => Box::new(NoSink),
     };
-    let logger = Logger::new(Box::new(sink), logging_on);
+    let logger = Logger::new(sink, logging_on);
     let reject = |why: String| {
         logger.error(&format!("fmi2Instantiate: {why}"));
         None

@@ -4,7 +4,7 @@
 
 use std::ffi::CString;
 
-use fmu_core::{Category, Instance, Interface, LogSink, Logger, Model, Status, Value};
+use fmu_core::{Category, Instance, Interface, LogSink, Logger, Model, NoSink, Status, Value};
 use model_description::{Kind, ValueType};
 
 use crate::ffi::*;
@@ -75,9 +75,9 @@ pub fn same_length<M: Model>(
     }
 }
 
-/// The host's logger callback, for one instance.
+/// The host's logger callback, for one instance (a host without one gets [`NoSink`]).
 struct Callback {
-    log_message: Option<fmi3LogMessageCallback>,
+    log_message: fmi3LogMessageCallback,
     environment: fmi3InstanceEnvironment,
 }
 
@@ -88,15 +88,12 @@ fn c_message(text: &str) -> CString {
 
 impl LogSink for Callback {
     fn emit(&self, status: Status, category: Category, message: &str) {
-        let Some(log_message) = self.log_message else {
-            return;
-        };
         let category = c_message(category.name());
         let text = c_message(message);
         // SAFETY: the host gave us this callback for this purpose; both strings
         // are NUL-terminated and outlive the call (FMI 3.0's logger is not variadic).
         unsafe {
-            log_message(
+            (self.log_message)(
                 self.environment,
                 status.into(),
                 category.as_ptr(),
@@ -145,13 +142,14 @@ fn checked_instance<M: Model>(
     host: HostLogger,
     refusal: Option<String>,
 ) -> Option<Box<Instance<M>>> {
-    let logger = Logger::new(
-        Box::new(Callback {
-            log_message: host.log_message,
+    let sink: Box<dyn LogSink> = match host.log_message {
+        Some(log_message) => Box::new(Callback {
+            log_message,
             environment: host.environment,
         }),
-        host.logging_on,
-    );
+        None => Box::new(NoSink),
+    };
+    let logger = Logger::new(sink, host.logging_on);
     let reject = |why: String| {
         logger.error(&format!("{function}: {why}"));
         None
