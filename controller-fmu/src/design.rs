@@ -348,30 +348,14 @@ fn culprits(plant: &Params, fine: impl Fn(&Params) -> bool) -> String {
 
 /// "X = v" of each plant parameter whose nominal value alone makes `fine` true.
 fn suspects(plant: &Params, fine: impl Fn(&Params) -> bool) -> Vec<String> {
-    type Field = fn(&mut Params) -> &mut f64;
-    let fields: [(&str, Field); 13] = [
-        ("l1", |p| &mut p.l1),
-        ("J1", |p| &mut p.j1),
-        ("m2", |p| &mut p.m2),
-        ("c2", |p| &mut p.c2),
-        ("J2", |p| &mut p.j2),
-        ("Rm", |p| &mut p.rm),
-        ("Kb", |p| &mut p.kb),
-        ("Kt", |p| &mut p.kt),
-        ("g", |p| &mut p.g),
-        ("b1", |p| &mut p.b1),
-        ("b2", |p| &mut p.b2),
-        ("J2_long", |p| &mut p.j2_long),
-        ("J2_cross", |p| &mut p.j2_cross),
-    ];
+    let nominal = Params::PAPER.to_array();
+    let given = plant.to_array();
     let mut found = Vec::new();
-    for (name, field) in fields {
-        let mut trial = *plant;
-        let mut nominal = Params::PAPER;
-        *field(&mut trial) = *field(&mut nominal);
-        let mut given = *plant;
-        if *field(&mut given) != *field(&mut nominal) && fine(&trial) {
-            found.push(format!("{name} = {}", g(*field(&mut given))));
+    for (i, name) in Params::NAMES.into_iter().enumerate() {
+        let mut trial = given;
+        trial[i] = nominal[i];
+        if given[i] != nominal[i] && fine(&Params::from_array(trial)) {
+            found.push(format!("{name} = {}", g(given[i])));
         }
     }
     found

@@ -232,23 +232,7 @@ impl ParamRefs {
 
     /// The physical parameters as the `pendulum` crate takes them.
     pub fn params(&self, v: &Values) -> Params {
-        let [l1, j1, m2, c2, j2, rm, kb, kt, g, b1, b2, j2_long, j2_cross] =
-            self.0.map(|vr| v.real(vr));
-        Params {
-            l1,
-            j1,
-            m2,
-            c2,
-            j2,
-            rm,
-            kb,
-            kt,
-            g,
-            b1,
-            b2,
-            j2_long,
-            j2_cross,
-        }
+        Params::from_array(self.0.map(|vr| v.real(vr)))
     }
 }
 

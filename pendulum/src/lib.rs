@@ -98,9 +98,9 @@ pub type Matrix2 = SMatrix<f64, 2, 2>;
 
 /// The physical parameters that enter the equations of motion.
 ///
-/// The field names are lower case; the FMU variable names (as used in [`ParamError::name`])
-/// are `l1`, `J1`, `m2`, `c2`, `J2`, `Rm`, `Kb`, `Kt`, `g`, `b1`, `b2`, `J2_long`,
-/// `J2_cross`.
+/// The field names are lower case; the FMU variable names, [`Params::NAMES`] (as used in
+/// [`ParamError::name`]), are `l1`, `J1`, `m2`, `c2`, `J2`, `Rm`, `Kb`, `Kt`, `g`, `b1`,
+/// `b2`, `J2_long`, `J2_cross`.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Params {
     /// Arm length, from the motor axis to the pendulum joint (m). FMU name `l1`.
@@ -214,7 +214,59 @@ enum Rule {
     NonNegative,
 }
 
+/// How [`Params::validate`] bounds each parameter, in field order.
+const RULES: [Rule; 13] = {
+    use Rule::{NonNegative as N, Positive as P};
+    // l1 J1 m2 c2 J2 Rm Kb Kt g  b1 b2 J2_long J2_cross
+    [P, P, P, N, P, P, N, N, N, N, N, N, N]
+};
+
 impl Params {
+    /// The FMU variable names of the parameters, in field order (that of
+    /// [`Params::to_array`]).
+    pub const NAMES: [&'static str; 13] = [
+        "l1", "J1", "m2", "c2", "J2", "Rm", "Kb", "Kt", "g", "b1", "b2", "J2_long", "J2_cross",
+    ];
+
+    /// The values in field order, as named by [`Params::NAMES`].
+    pub const fn to_array(&self) -> [f64; 13] {
+        [
+            self.l1,
+            self.j1,
+            self.m2,
+            self.c2,
+            self.j2,
+            self.rm,
+            self.kb,
+            self.kt,
+            self.g,
+            self.b1,
+            self.b2,
+            self.j2_long,
+            self.j2_cross,
+        ]
+    }
+
+    /// The parameters from their values in field order ([`Params::to_array`]'s inverse).
+    pub const fn from_array(values: [f64; 13]) -> Params {
+        let [l1, j1, m2, c2, j2, rm, kb, kt, g, b1, b2, j2_long, j2_cross] = values;
+        Params {
+            l1,
+            j1,
+            m2,
+            c2,
+            j2,
+            rm,
+            kb,
+            kt,
+            g,
+            b1,
+            b2,
+            j2_long,
+            j2_cross,
+        }
+    }
+
     /// The values of the paper's Table 2 (with `g = 9.8` and no friction).
     pub const PAPER: Params = Params {
         l1: 0.16,
@@ -239,22 +291,7 @@ impl Params {
     /// controller design rejects it as uncontrollable). The first offending parameter, in
     /// field order, is reported.
     pub fn validate(&self) -> Result<(), ParamError> {
-        let checks: [(&'static str, f64, Rule); 13] = [
-            ("l1", self.l1, Rule::Positive),
-            ("J1", self.j1, Rule::Positive),
-            ("m2", self.m2, Rule::Positive),
-            ("c2", self.c2, Rule::NonNegative),
-            ("J2", self.j2, Rule::Positive),
-            ("Rm", self.rm, Rule::Positive),
-            ("Kb", self.kb, Rule::NonNegative),
-            ("Kt", self.kt, Rule::NonNegative),
-            ("g", self.g, Rule::NonNegative),
-            ("b1", self.b1, Rule::NonNegative),
-            ("b2", self.b2, Rule::NonNegative),
-            ("J2_long", self.j2_long, Rule::NonNegative),
-            ("J2_cross", self.j2_cross, Rule::NonNegative),
-        ];
-        for (name, value, rule) in checks {
+        for ((name, value), rule) in Self::NAMES.into_iter().zip(self.to_array()).zip(RULES) {
             let reason = if value.is_nan() {
                 Some("must be a number (it is NaN)")
             } else if value.is_infinite() {

@@ -399,7 +399,7 @@ fn jacobian_matches_finite_differences_at_random_states() {
 #[test]
 fn validate_names_each_bad_parameter() {
     type Setter = fn(&mut Params, f64);
-    let fields: [(&str, Setter, bool); 11] = [
+    let fields: [(&str, Setter, bool); 13] = [
         ("l1", |p, v| p.l1 = v, true),
         ("J1", |p, v| p.j1 = v, true),
         ("m2", |p, v| p.m2 = v, true),
@@ -411,8 +411,17 @@ fn validate_names_each_bad_parameter() {
         ("g", |p, v| p.g = v, false),
         ("b1", |p, v| p.b1 = v, false),
         ("b2", |p, v| p.b2 = v, false),
+        ("J2_long", |p, v| p.j2_long = v, false),
+        ("J2_cross", |p, v| p.j2_cross = v, false),
     ];
-    for (name, set, strictly_positive) in fields {
+    for (i, (name, set, strictly_positive)) in fields.into_iter().enumerate() {
+        // The array form names and orders the fields as this table does.
+        assert_eq!(Params::NAMES[i], name);
+        let mut p = Params::PAPER;
+        set(&mut p, 1234.5);
+        let values = p.to_array();
+        assert_eq!(values[i], 1234.5, "{name}");
+        assert_eq!(Params::from_array(values), p, "{name}");
         let mut bad = vec![-1.0, f64::NAN, f64::INFINITY, f64::NEG_INFINITY, -1e-300];
         if strictly_positive {
             bad.push(0.0);
