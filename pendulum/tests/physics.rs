@@ -399,7 +399,7 @@ fn jacobian_matches_finite_differences_at_random_states() {
 #[test]
 fn validate_names_each_bad_parameter() {
     type Setter = fn(&mut Params, f64);
-    let fields: [(&str, Setter, bool); 13] = [
+    let fields: [(&str, Setter, bool); 11] = [
         ("l1", |p, v| p.l1 = v, true),
         ("J1", |p, v| p.j1 = v, true),
         ("m2", |p, v| p.m2 = v, true),
@@ -411,9 +411,21 @@ fn validate_names_each_bad_parameter() {
         ("g", |p, v| p.g = v, false),
         ("b1", |p, v| p.b1 = v, false),
         ("b2", |p, v| p.b2 = v, false),
-        ("J2_long", |p, v| p.j2_long = v, false),
-        ("J2_cross", |p, v| p.j2_cross = v, false),
     ];
+    // The array form ends with the two inertias the paper's model leaves at 0.
+    let mut p = Params::PAPER;
+    (p.j2_long, p.j2_cross) = (1.5, 2.5);
+    assert_eq!(p.to_array()[11..], [1.5, 2.5]);
+    assert_eq!(Params::NAMES[11..], ["J2_long", "J2_cross"]);
+    assert_eq!(Params::from_array(p.to_array()), p);
+    for (i, name) in [(11, "J2_long"), (12, "J2_cross")] {
+        let mut values = Params::PAPER.to_array();
+        values[i] = -1.0;
+        assert_eq!(
+            Params::from_array(values).validate().unwrap_err().name,
+            name
+        );
+    }
     for (i, (name, set, strictly_positive)) in fields.into_iter().enumerate() {
         // The array form names and orders the fields as this table does.
         assert_eq!(Params::NAMES[i], name);
