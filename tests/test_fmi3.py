@@ -158,6 +158,17 @@ def test_types_without_variables_accept_nothing_but_an_empty_request(plant):
         assert "is of type Float64" in plant.log[-1][2]
 
 
+def test_a_values_array_of_another_length_than_its_references_is_refused_naming_both(plant):
+    plant.initialize()
+    vrs = (ctypes.c_uint32 * 2)(*plant.vr(["theta1", "theta2"]))
+    values = (ctypes.c_double * 3)()
+    with pytest.raises(FMICallException):
+        plant.fmu.fmi3GetFloat64(plant.fmu.component, vrs, 2, values, 3)
+    assert plant.log[-1][0] == 3
+    assert plant.log[-1][2] == "fmi3GetFloat64: nValues = 3, expected 2 (every variable is a scalar)"
+    assert plant.fmu.getFloat64(list(vrs)) == [0.0, 0.1]  # the instance is still usable
+
+
 def test_configuration_mode_is_refused_with_the_reason(plant):
     with pytest.raises(FMICallException):
         plant.fmu.fmi3EnterConfigurationMode(plant.fmu.component)

@@ -30,6 +30,7 @@ from ctypes import c_double
 import fmpy
 import numpy as np
 import pytest
+from fmpy.fmi1 import FMICallException
 from fmpy.fmi2 import FMU2Model, FMU2Slave
 from fmpy.validation import validate_fmu
 
@@ -202,6 +203,19 @@ def test_model_exchange_state_machine_and_derivatives(me_plant):
     fmu.terminate()
     fmu.getDerivatives(dx, nx)  # allowed in terminated
     assert not [m for m in fmu.recorder.messages if m[0] >= cs.WARNING], fmu.recorder.messages
+
+
+def test_array_lengths_other_than_the_models_are_refused_naming_the_length(me_plant):
+    fmu = me_plant
+    fmu.setupExperiment(startTime=0.0)
+    fmu.enterInitializationMode()
+    for call, refusal in [(lambda: fmu.getContinuousStates((c_double * 4)(), 3),
+                           "fmi2GetContinuousStates: nx = 3, expected 4 (the model's continuous states)"),
+                          (lambda: fmu.getEventIndicators((c_double * 1)(), 1),
+                           "fmi2GetEventIndicators: ni = 1, expected 0 (the model has no event indicators)")]:
+        with pytest.raises(FMICallException):
+            call()
+        assert fmu.recorder.messages[-1][0] == cs.ERROR and fmu.recorder.messages[-1][2] == refusal
 
 
 def test_model_exchange_outputs_follow_the_states(me_plant):

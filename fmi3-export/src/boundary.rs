@@ -57,23 +57,9 @@ pub unsafe fn instance<'a, M: Model>(c: fmi3Instance) -> Option<&'a mut Instance
     unsafe { c.cast::<Instance<M>>().as_mut() }
 }
 
-/// An error unless an array length argument equals the one it must match.
-pub fn same_length<M: Model>(
-    inst: &Instance<M>,
-    function: &str,
-    what: &str,
-    n: usize,
-    expected: usize,
-) -> Result<(), Status> {
-    if n == expected {
-        Ok(())
-    } else {
-        Err(inst.fail(
-            Status::Error,
-            &format!("{function}: {what} = {n}, expected {expected} (every variable is a scalar)"),
-        ))
-    }
-}
+/// Why an array of values is as long as its array of value references: no
+/// variable has a `Dimension` (the reason the length checks give).
+pub const SCALARS: &str = "every variable is a scalar";
 
 /// The host's logger callback, for one instance (a host without one gets [`NoSink`]).
 struct Callback {

@@ -58,7 +58,7 @@ macro_rules! fmi3_list {
                     guarded(inst, F, allowed::GET, |inst| {
                         let vrs = need(inst, F, "valueReferences", vrs)?;
                         let out = need(inst, F, "values", out)?;
-                        same_length(inst, F, "nValues", n_values, n_vr)?;
+                        inst.same_length(F, "nValues", n_values, n_vr, SCALARS)?;
                         let read: fn(&mut fmu_core::Instance<M>, &[u32], &mut [$get_ty])
                             -> Result<Status, Status> = $read;
                         read(inst, vrs, out)
@@ -80,7 +80,7 @@ macro_rules! fmi3_list {
                     guarded(inst, F, allowed::$set_mask, |inst| {
                         let vrs = need(inst, F, "valueReferences", vrs)?;
                         let values = need(inst, F, "values", values)?;
-                        same_length(inst, F, "nValues", n_values, n_vr)?;
+                        inst.same_length(F, "nValues", n_values, n_vr, SCALARS)?;
                         let write: fn(&mut fmu_core::Instance<M>, &[u32], &[$set_ty])
                             -> Result<Status, Status> = $write;
                         write(inst, vrs, values)
@@ -126,8 +126,8 @@ macro_rules! fmi3_list {
                     let names = ["unknowns", "knowns", "seed", "sensitivity"];
                     guarded(inst, F, allowed::DERIVATIVES, |inst| {
                         derivative(inst, F, Product::$product, names, arrays, |inst| {
-                            same_length(inst, F, "nSeed", n_seed, seed_length)?;
-                            same_length(inst, F, "nSensitivity", n_sensitivity, sensitivity_length)
+                            inst.same_length(F, "nSeed", n_seed, seed_length, SCALARS)?;
+                            inst.same_length(F, "nSensitivity", n_sensitivity, sensitivity_length, SCALARS)
                         })
                     })
                 }
@@ -315,7 +315,7 @@ fn fmi3SetBoolean(
         unsafe { (instance::<M>(c), slice(vr, n_vr), boolean_values(values, n_values)) };
     guarded(inst, F, allowed::SET_DISCRETE, |inst| {
         let (vrs, values) = (need(inst, F, "valueReferences", vrs)?, need(inst, F, "values", values)?);
-        same_length(inst, F, "nValues", n_values, n_vr)?;
+        inst.same_length(F, "nValues", n_values, n_vr, SCALARS)?;
         Ok(inst.set(F, ValueType::Boolean, vrs, |i| Value::Boolean(values[i] != 0)))
     })
 }

@@ -584,17 +584,29 @@ impl<M: Model> Instance<M> {
         Status::Ok
     }
 
+    /// An error unless the array length argument `what` = `n` equals
+    /// `expected`; `why` says where `expected` comes from.
+    pub fn same_length(
+        &self,
+        function: &str,
+        what: &str,
+        n: usize,
+        expected: usize,
+        why: &str,
+    ) -> Result<(), Status> {
+        if n == expected {
+            return Ok(());
+        }
+        Err(self.fail(
+            Status::Error,
+            &format!("{function}: {what} = {n}, expected {expected} ({why})"),
+        ))
+    }
+
     /// Checks the length of a state-sized array argument.
     fn check_states_len(&self, function: &str, n: usize) -> Result<(), Status> {
-        let expected = M::INFO.states().count();
-        if n == expected {
-            Ok(())
-        } else {
-            Err(self.fail(
-                Status::Error,
-                &format!("{function}: nx = {n}, but the model has {expected} continuous states"),
-            ))
-        }
+        let states = M::INFO.states().count();
+        self.same_length(function, "nx", n, states, "the model's continuous states")
     }
 
     pub fn set_continuous_states(&mut self, function: &str, x: &[f64]) -> Status {
@@ -640,13 +652,9 @@ impl<M: Model> Instance<M> {
 
     /// Event indicators: a model declares none (the tables have no indicators).
     pub fn get_event_indicators(&mut self, function: &str, n: usize) -> Status {
-        if n == 0 {
-            Status::Ok
-        } else {
-            self.fail(
-                Status::Error,
-                &format!("{function}: ni = {n}, but the model has no event indicators"),
-            )
+        match self.same_length(function, "ni", n, 0, "the model has no event indicators") {
+            Ok(()) => Status::Ok,
+            Err(status) => status,
         }
     }
 
