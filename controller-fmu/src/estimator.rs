@@ -63,8 +63,8 @@ declare_enumeration! {
     Kalman = 3, "kalman", "steady-state discrete Kalman filter (current form): LQG";
 }
 
-pub type Matrix4 = SMatrix<f64, 4, 4>;
-pub type Vector4 = SMatrix<f64, 4, 1>;
+pub use pendulum::{Matrix4, Vector4};
+/// The estimator's gain: from the two measured angles to the four states.
 pub type Gain = SMatrix<f64, 4, 2>;
 
 /// The estimator's parameters.
