@@ -1,23 +1,23 @@
 //! The error type of every design function, with messages meant for the person who chose the
 //! design parameters.
 
-use core::fmt;
-
 use nalgebra::Complex;
 
 /// Why a controller design could not be computed.
 ///
 /// `Display` says what is wrong in the terms of the design (matrices, poles, modes), so the
 /// message can be shown to a user as it is.
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
 #[non_exhaustive]
 pub enum DesignError {
     /// A matrix that must have at least one row and column is empty.
+    #[error("{name} must not be empty")]
     Empty {
         /// Which matrix (`"A"`, `"B"`, ...).
         name: &'static str,
     },
     /// A matrix that must be square is not.
+    #[error("{name} must be square (got {rows} x {cols})")]
     NotSquare {
         /// Which matrix.
         name: &'static str,
@@ -27,6 +27,9 @@ pub enum DesignError {
         cols: usize,
     },
     /// A matrix does not have the shape that A and B imply.
+    #[error(
+        "{name} must be {expected_rows} x {expected_cols} to match A and B (got {rows} x {cols})"
+    )]
     ShapeMismatch {
         /// Which matrix.
         name: &'static str,
@@ -40,6 +43,11 @@ pub enum DesignError {
         cols: usize,
     },
     /// A matrix entry is NaN or infinite (row and column are 0-based here, 1-based in the message).
+    #[error(
+        "{name} has an entry that is not a finite number (NaN or infinity) at row {}, column {}",
+        .row + 1,
+        .col + 1
+    )]
     NonFinite {
         /// Which matrix.
         name: &'static str,
@@ -49,11 +57,13 @@ pub enum DesignError {
         col: usize,
     },
     /// Pole placement was asked for a system with more (or fewer) than one input.
+    #[error("pole placement needs a single input: B must have 1 column (got {inputs})")]
     NotSingleInput {
         /// Number of columns of B.
         inputs: usize,
     },
     /// (A, B) is not controllable, so the poles cannot be placed.
+    #[error("the pair (A, B) is not controllable (controllability matrix rank {rank} < {n})")]
     NotControllable {
         /// Numerical rank of the controllability matrix.
         rank: usize,
@@ -61,6 +71,7 @@ pub enum DesignError {
         n: usize,
     },
     /// The number of desired poles differs from the number of states.
+    #[error("expected {expected} desired poles (one per state), got {got}")]
     WrongPoleCount {
         /// Number of states.
         expected: usize,
@@ -68,56 +79,82 @@ pub enum DesignError {
         got: usize,
     },
     /// A desired pole is NaN or infinite.
+    #[error("desired pole {} is not finite", fmt_complex(*.pole))]
     NonFinitePole {
         /// The pole.
         pole: Complex<f64>,
     },
     /// A complex desired pole has no conjugate partner, so no real gain can place it.
+    #[error(
+        "desired poles are not closed under complex conjugation: {} has no conjugate",
+        fmt_complex(*.pole)
+    )]
     PolesNotConjugate {
         /// The pole without a partner.
         pole: Complex<f64>,
     },
     /// A tolerance argument is negative or not finite.
+    #[error("the tolerance must be finite and >= 0 (got {})", fmt_num(*.tol))]
     InvalidTolerance {
         /// The tolerance given.
         tol: f64,
     },
     /// R is not symmetric.
+    #[error("R is not symmetric (max |R - R'| = {})", fmt_num(*.asymmetry))]
     RNotSymmetric {
         /// Largest |R - R'| entry.
         asymmetry: f64,
     },
     /// A scalar R is zero or negative.
+    #[error("R must be positive (got {})", fmt_num(*.value))]
     RNotPositive {
         /// The value of R.
         value: f64,
     },
     /// A matrix R is not positive definite.
+    #[error("R is not symmetric positive definite (min eigenvalue {})", fmt_num(*.min_eigenvalue))]
     RNotPositiveDefinite {
         /// Smallest eigenvalue of R.
         min_eigenvalue: f64,
     },
     /// Q is not symmetric.
+    #[error("Q is not symmetric (max |Q - Q'| = {})", fmt_num(*.asymmetry))]
     QNotSymmetric {
         /// Largest |Q - Q'| entry.
         asymmetry: f64,
     },
     /// Q has a negative eigenvalue.
+    #[error(
+        "Q is not symmetric positive semi-definite (min eigenvalue {})",
+        fmt_num(*.min_eigenvalue)
+    )]
     QNotPositiveSemidefinite {
         /// Smallest eigenvalue of Q.
         min_eigenvalue: f64,
     },
     /// The sample time is not a finite positive number.
+    #[error("the sample time must be finite and > 0 (got {})", fmt_num(*.ts))]
     InvalidSampleTime {
         /// The sample time given.
         ts: f64,
     },
     /// `A ts` is so large that the matrix exponential cannot be evaluated safely.
+    #[error(
+        "the sample time is too large for this system: [A B] ts has 1-norm {}; \
+         use a smaller sample time",
+        fmt_num(*.norm)
+    )]
     SampleTimeTooLarge {
         /// 1-norm of the scaled augmented matrix `[[A, B], [0, 0]] ts`.
         norm: f64,
     },
     /// A mode that the input cannot reach is not asymptotically stable.
+    #[error(
+        "no stabilizing solution: (A, B) is not stabilizable (the mode {} is {} and \
+         the input cannot reach it)",
+        fmt_complex(*.eigenvalue),
+        boundary_words(*.discrete)
+    )]
     NotStabilizable {
         /// Eigenvalue of the uncontrollable mode (s-plane, or z-plane if `discrete`).
         eigenvalue: Complex<f64>,
@@ -125,6 +162,13 @@ pub enum DesignError {
         discrete: bool,
     },
     /// A mode that Q does not weight is not asymptotically stable.
+    #[error(
+        "no stabilizing solution: (A, Q) is not detectable (the mode {} is {} and Q \
+         does not weight it, so the optimal control leaves it alone; give it weight \
+         in Q)",
+        fmt_complex(*.eigenvalue),
+        boundary_words(*.discrete)
+    )]
     NotDetectable {
         /// Eigenvalue of the unweighted mode (s-plane, or z-plane if `discrete`).
         eigenvalue: Complex<f64>,
@@ -133,6 +177,7 @@ pub enum DesignError {
     },
     /// The Hamiltonian matrix (continuous) or the symplectic pencil (discrete) has an
     /// eigenvalue on the stability boundary, so no stabilizing solution exists.
+    #[error("{}", boundary_eigenvalue(*.eigenvalue, *.rounding, *.discrete))]
     BoundaryEigenvalue {
         /// The offending eigenvalue.
         eigenvalue: Complex<f64>,
@@ -142,8 +187,15 @@ pub enum DesignError {
         discrete: bool,
     },
     /// The stable invariant subspace cannot be written as the graph `[I; X]`.
+    #[error("no stabilizing solution: the stable invariant subspace cannot be written as [I; X]")]
     SubspaceNotGraph,
     /// The computed closed loop is not stable.
+    #[error(
+        "no stabilizing solution: the computed closed loop A - B K has the \
+         eigenvalue {}, which is {}",
+        fmt_complex(*.eigenvalue),
+        boundary_words(*.discrete)
+    )]
     UnstableClosedLoop {
         /// An eigenvalue of A - B K on or outside the stability boundary.
         eigenvalue: Complex<f64>,
@@ -151,11 +203,16 @@ pub enum DesignError {
         discrete: bool,
     },
     /// The computed Riccati solution is not positive semi-definite.
+    #[error(
+        "no stabilizing solution: the computed X is not positive semi-definite (min eigenvalue {})",
+        fmt_num(*.min_eigenvalue)
+    )]
     SolutionNotPositiveSemidefinite {
         /// Smallest eigenvalue of X.
         min_eigenvalue: f64,
     },
     /// An iteration did not reach its tolerance.
+    #[error("the {what} iteration did not converge (stopped after {iterations} steps)")]
     NotConverged {
         /// Which iteration.
         what: &'static str,
@@ -163,12 +220,18 @@ pub enum DesignError {
         iterations: usize,
     },
     /// A Newton step from the computed gain still changes it: the gain is not optimal.
+    #[error(
+        "the Riccati iteration did not reach the optimal gain (a Newton step still \
+         changes K by {} relative); the problem is too ill-conditioned",
+        fmt_num(*.change)
+    )]
     NotOptimal {
         /// Relative change of K in that step.
         change: f64,
     },
     /// Q and `B R^-1 B'` so different in size (very cheap or very expensive control) that no
     /// method reaches the stabilizing solution, which exists, accurately in double precision.
+    #[error("{}", unbalanced_weights(*.log10_cheapness))]
     UnbalancedWeights {
         /// `log10(||Q|| ||B R^-1 B'|| / ||A||^2)` (unchanged by a common scaling of Q and R;
         /// a logarithm, as the ratio itself can be beyond the range of doubles).
@@ -177,223 +240,68 @@ pub enum DesignError {
         discrete: bool,
     },
     /// The Riccati solution was computed but its residual is too large to trust.
+    #[error(
+        "the Riccati solution is not accurate (relative residual {}); the problem \
+         is too ill-conditioned",
+        fmt_num(*.residual)
+    )]
     Inaccurate {
         /// Relative residual (see [`crate::RiccatiSolution::residual`]).
         residual: f64,
     },
     /// A matrix that has to be inverted (by a solve) is singular.
+    #[error("{what} is singular")]
     Singular {
         /// Which matrix.
         what: &'static str,
     },
     /// An eigenvalue or singular value decomposition did not converge.
+    #[error("the {what} did not converge")]
     DecompositionFailed {
         /// Which decomposition.
         what: &'static str,
     },
     /// A result overflowed to infinity or NaN.
+    #[error("{what} overflowed (the result is not a finite number)")]
     Overflow {
         /// Which result.
         what: &'static str,
     },
 }
 
-impl fmt::Display for DesignError {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        use DesignError as E;
-        match *self {
-            E::Empty { name } => write!(f, "{name} must not be empty"),
-            E::NotSquare { name, rows, cols } => {
-                write!(f, "{name} must be square (got {rows} x {cols})")
-            }
-            E::ShapeMismatch {
-                name,
-                expected_rows,
-                expected_cols,
-                rows,
-                cols,
-            } => write!(
-                f,
-                "{name} must be {expected_rows} x {expected_cols} to match A and B \
-                 (got {rows} x {cols})"
-            ),
-            E::NonFinite { name, row, col } => write!(
-                f,
-                "{name} has an entry that is not a finite number (NaN or infinity) \
-                 at row {}, column {}",
-                row + 1,
-                col + 1
-            ),
-            E::NotSingleInput { inputs } => write!(
-                f,
-                "pole placement needs a single input: B must have 1 column (got {inputs})"
-            ),
-            E::NotControllable { rank, n } => write!(
-                f,
-                "the pair (A, B) is not controllable (controllability matrix rank {rank} < {n})"
-            ),
-            E::WrongPoleCount { expected, got } => write!(
-                f,
-                "expected {expected} desired poles (one per state), got {got}"
-            ),
-            E::NonFinitePole { pole } => {
-                write!(f, "desired pole {} is not finite", fmt_complex(pole))
-            }
-            E::PolesNotConjugate { pole } => write!(
-                f,
-                "desired poles are not closed under complex conjugation: {} has no conjugate",
-                fmt_complex(pole)
-            ),
-            E::InvalidTolerance { tol } => {
-                write!(
-                    f,
-                    "the tolerance must be finite and >= 0 (got {})",
-                    fmt_num(tol)
-                )
-            }
-            E::RNotSymmetric { asymmetry } => write!(
-                f,
-                "R is not symmetric (max |R - R'| = {})",
-                fmt_num(asymmetry)
-            ),
-            E::RNotPositive { value } => write!(f, "R must be positive (got {})", fmt_num(value)),
-            E::RNotPositiveDefinite { min_eigenvalue } => write!(
-                f,
-                "R is not symmetric positive definite (min eigenvalue {})",
-                fmt_num(min_eigenvalue)
-            ),
-            E::QNotSymmetric { asymmetry } => write!(
-                f,
-                "Q is not symmetric (max |Q - Q'| = {})",
-                fmt_num(asymmetry)
-            ),
-            E::QNotPositiveSemidefinite { min_eigenvalue } => write!(
-                f,
-                "Q is not symmetric positive semi-definite (min eigenvalue {})",
-                fmt_num(min_eigenvalue)
-            ),
-            E::InvalidSampleTime { ts } => {
-                write!(
-                    f,
-                    "the sample time must be finite and > 0 (got {})",
-                    fmt_num(ts)
-                )
-            }
-            E::SampleTimeTooLarge { norm } => write!(
-                f,
-                "the sample time is too large for this system: [A B] ts has 1-norm {}; \
-                 use a smaller sample time",
-                fmt_num(norm)
-            ),
-            E::NotStabilizable {
-                eigenvalue,
-                discrete,
-            } => write!(
-                f,
-                "no stabilizing solution: (A, B) is not stabilizable (the mode {} is {} and \
-                 the input cannot reach it)",
-                fmt_complex(eigenvalue),
-                boundary_words(discrete)
-            ),
-            E::NotDetectable {
-                eigenvalue,
-                discrete,
-            } => write!(
-                f,
-                "no stabilizing solution: (A, Q) is not detectable (the mode {} is {} and Q \
-                 does not weight it, so the optimal control leaves it alone; give it weight \
-                 in Q)",
-                fmt_complex(eigenvalue),
-                boundary_words(discrete)
-            ),
-            E::BoundaryEigenvalue {
-                eigenvalue,
-                rounding,
-                discrete: false,
-            } => write!(
-                f,
-                "no stabilizing solution: the Hamiltonian matrix has the eigenvalue {}, whose \
-                 real part is within the rounding error {} of the imaginary axis",
-                fmt_complex(eigenvalue),
-                fmt_num(rounding)
-            ),
-            E::BoundaryEigenvalue {
-                eigenvalue,
-                rounding,
-                discrete: true,
-            } => write!(
-                f,
-                "no stabilizing solution: the symplectic pencil has the eigenvalue {} \
-                 (|z| = {}), within the rounding error {} of the unit circle",
-                fmt_complex(eigenvalue),
-                fmt_num(eigenvalue.norm()),
-                fmt_num(rounding)
-            ),
-            E::NotOptimal { change } => write!(
-                f,
-                "the Riccati iteration did not reach the optimal gain (a Newton step still \
-                 changes K by {} relative); the problem is too ill-conditioned",
-                fmt_num(change)
-            ),
-            E::SubspaceNotGraph => write!(
-                f,
-                "no stabilizing solution: the stable invariant subspace cannot be written \
-                 as [I; X]"
-            ),
-            E::UnstableClosedLoop {
-                eigenvalue,
-                discrete,
-            } => write!(
-                f,
-                "no stabilizing solution: the computed closed loop A - B K has the \
-                 eigenvalue {}, which is {}",
-                fmt_complex(eigenvalue),
-                boundary_words(discrete)
-            ),
-            E::SolutionNotPositiveSemidefinite { min_eigenvalue } => write!(
-                f,
-                "no stabilizing solution: the computed X is not positive semi-definite \
-                 (min eigenvalue {})",
-                fmt_num(min_eigenvalue)
-            ),
-            E::NotConverged { what, iterations } => write!(
-                f,
-                "the {what} iteration did not converge (stopped after {iterations} steps)"
-            ),
-            E::UnbalancedWeights {
-                log10_cheapness,
-                discrete: _,
-            } => {
-                let cheap = log10_cheapness > 0.0;
-                write!(
-                    f,
-                    "a stabilizing solution exists ((A, B) is stabilizable and (A, Q) \
-                     detectable), but the weights are too unbalanced to compute it accurately \
-                     in double precision: ||Q|| ||B R^-1 B'|| / ||A||^2 = {} (very {} \
-                     control); {} R beside Q by a few orders of magnitude",
-                    fmt_power_of_ten(log10_cheapness),
-                    if cheap { "cheap" } else { "expensive" },
-                    if cheap { "raise" } else { "lower" },
-                )
-            }
-            E::Inaccurate { residual } => write!(
-                f,
-                "the Riccati solution is not accurate (relative residual {}); the problem \
-                 is too ill-conditioned",
-                fmt_num(residual)
-            ),
-            E::Singular { what } => write!(f, "{what} is singular"),
-            E::DecompositionFailed { what } => {
-                write!(f, "the {what} did not converge")
-            }
-            E::Overflow { what } => {
-                write!(f, "{what} overflowed (the result is not a finite number)")
-            }
-        }
+/// The message of [`DesignError::BoundaryEigenvalue`].
+fn boundary_eigenvalue(eigenvalue: Complex<f64>, rounding: f64, discrete: bool) -> String {
+    if discrete {
+        format!(
+            "no stabilizing solution: the symplectic pencil has the eigenvalue {} (|z| = {}), \
+             within the rounding error {} of the unit circle",
+            fmt_complex(eigenvalue),
+            fmt_num(eigenvalue.norm()),
+            fmt_num(rounding)
+        )
+    } else {
+        format!(
+            "no stabilizing solution: the Hamiltonian matrix has the eigenvalue {}, whose real \
+             part is within the rounding error {} of the imaginary axis",
+            fmt_complex(eigenvalue),
+            fmt_num(rounding)
+        )
     }
 }
 
-impl std::error::Error for DesignError {}
+/// The message of [`DesignError::UnbalancedWeights`].
+fn unbalanced_weights(log10_cheapness: f64) -> String {
+    let cheap = log10_cheapness > 0.0;
+    format!(
+        "a stabilizing solution exists ((A, B) is stabilizable and (A, Q) detectable), but the \
+         weights are too unbalanced to compute it accurately in double precision: \
+         ||Q|| ||B R^-1 B'|| / ||A||^2 = {} (very {} control); {} R beside Q by a few orders of \
+         magnitude",
+        fmt_power_of_ten(log10_cheapness),
+        if cheap { "cheap" } else { "expensive" },
+        if cheap { "raise" } else { "lower" },
+    )
+}
 
 fn boundary_words(discrete: bool) -> &'static str {
     if discrete {
