@@ -45,42 +45,16 @@ PAPER_GAINS = {
     "LQR Q3": (-9.8672, -137.6378, -6.8427, -18.7247),
 }
 
-# Tables 3 and 4: {run: {(signal, metric): value}}; signal theta2 = pendulum, theta1 = arm.
-# Table 4's LQR column repeats Table 3's Q3 column.
-PAPER_TABLE = {
-    "FSF": {
-        ("theta2", "rise"): 0.0971,
-        ("theta1", "rise"): 0.6637,
-        ("theta2", "settling"): 4.2110,
-        ("theta1", "settling"): 4.2110,
-        ("theta2", "peak"): 0.0264,
-        ("theta1", "peak"): 1.1860,
-    },
-    "LQR Q1": {
-        ("theta2", "rise"): 0.0751,
-        ("theta1", "rise"): 0.7509,
-        ("theta2", "settling"): 4.7510,
-        ("theta1", "settling"): 8.3510,
-        ("theta2", "peak"): 0.0208,
-        ("theta1", "peak"): 1.1490,
-    },
-    "LQR Q2": {
-        ("theta2", "rise"): 0.0313,
-        ("theta1", "rise"): 0.4525,
-        ("theta2", "settling"): 3.2630,
-        ("theta1", "settling"): 3.2630,
-        ("theta2", "peak"): 0.0161,
-        ("theta1", "peak"): 0.8448,
-    },
-    "LQR Q3": {
-        ("theta2", "rise"): 0.2230,
-        ("theta1", "rise"): 0.3507,
-        ("theta2", "settling"): 2.0800,
-        ("theta1", "settling"): 2.3530,
-        ("theta2", "peak"): 0.0799,
-        ("theta1", "peak"): 0.6595,
-    },
-}
+# Tables 3 and 4, a row per run in the order of PAPER_COLUMNS: {run: {(signal, metric): value}};
+# signal theta2 = pendulum, theta1 = arm. Table 4's LQR column repeats Table 3's Q3 column.
+PAPER_COLUMNS = (("theta2", "rise"), ("theta1", "rise"), ("theta2", "settling"), ("theta1", "settling"),
+                 ("theta2", "peak"), ("theta1", "peak"))
+PAPER_TABLE = {run: dict(zip(PAPER_COLUMNS, row, strict=True)) for run, row in {
+    "FSF": (0.0971, 0.6637, 4.2110, 4.2110, 0.0264, 1.1860),
+    "LQR Q1": (0.0751, 0.7509, 4.7510, 8.3510, 0.0208, 1.1490),
+    "LQR Q2": (0.0313, 0.4525, 3.2630, 3.2630, 0.0161, 0.8448),
+    "LQR Q3": (0.2230, 0.3507, 2.0800, 2.3530, 0.0799, 0.6595),
+}.items()}
 
 
 def scenarios():
