@@ -253,6 +253,7 @@ mod tests {
 
     #[test]
     fn the_names_are_those_of_the_physics_errors() {
+        assert_eq!(PARAMETERS.map(|p| p.name), Params::NAMES);
         let mut p = Params::PAPER;
         p.j2 = -1.0;
         assert_eq!(p.validate().unwrap_err().name, J2.name);
