@@ -157,9 +157,7 @@ impl System {
             drives.push(Drive {
                 comp: c,
                 vr: var.value_reference,
-                before: step.before,
-                after: step.after,
-                at: step.at,
+                input: step.clone(),
             });
         }
         Ok(drives)

@@ -248,7 +248,7 @@ pub(super) fn drive(
     h: f64,
 ) -> Result<(), Error> {
     for d in plan.drives.iter().filter(|d| d.comp == c) {
-        instance.set_real(&[d.vr], &[d.value(t, h)])?;
+        instance.set_real(&[d.vr], &[d.input.value_at(t, h)])?;
     }
     Ok(())
 }

@@ -142,31 +142,22 @@ impl RunSettings {
 }
 
 /// A [`StepInput`] resolved to its component and value reference.
-#[derive(Clone, Copy, Debug)]
+#[derive(Clone, Debug)]
 pub(super) struct Drive {
     pub(super) comp: usize,
     pub(super) vr: u32,
-    pub(super) before: f64,
-    pub(super) after: f64,
-    pub(super) at: f64,
-}
-
-/// A stepped input's value at the communication point t (grid step h): as
-/// the Python master computes it, `after` from the first point t >= at - 1e-9 h.
-pub(super) fn stepped(before: f64, after: f64, at: f64, t: f64, h: f64) -> f64 {
-    if t >= at - 1e-9 * h { after } else { before }
-}
-
-impl Drive {
-    pub(super) fn value(&self, t: f64, h: f64) -> f64 {
-        stepped(self.before, self.after, self.at, t, h)
-    }
+    pub(super) input: StepInput,
 }
 
 impl StepInput {
-    /// Its value at the communication point t of a grid of step h.
+    /// Its value at the communication point t of a grid of step h: as the
+    /// Python master computes it, `after` from the first point t >= at - 1e-9 h.
     pub fn value_at(&self, t: f64, h: f64) -> f64 {
-        stepped(self.before, self.after, self.at, t, h)
+        if t >= self.at - 1e-9 * h {
+            self.after
+        } else {
+            self.before
+        }
     }
 }
 
