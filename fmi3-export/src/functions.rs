@@ -127,7 +127,8 @@ macro_rules! fmi3_list {
                     guarded(inst, F, allowed::DERIVATIVES, |inst| {
                         derivative(inst, F, Product::$product, names, arrays, |inst| {
                             inst.same_length(F, "nSeed", n_seed, seed_length, SCALARS)?;
-                            inst.same_length(F, "nSensitivity", n_sensitivity, sensitivity_length, SCALARS)
+                            let n = n_sensitivity;
+                            inst.same_length(F, "nSensitivity", n, sensitivity_length, SCALARS)
                         })
                     })
                 }
