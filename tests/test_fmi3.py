@@ -158,7 +158,7 @@ def test_types_without_variables_accept_nothing_but_an_empty_request(plant):
         assert "is of type Float64" in plant.log[-1][2]
 
 
-def test_a_values_array_of_another_length_than_its_references_is_refused_naming_both(plant):
+def test_a_values_array_longer_than_its_vr_array_is_refused_naming_both_lengths(plant):
     plant.initialize()
     vrs = (ctypes.c_uint32 * 2)(*plant.vr(["theta1", "theta2"]))
     values = (ctypes.c_double * 3)()
