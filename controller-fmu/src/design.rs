@@ -462,4 +462,24 @@ mod tests {
         input.poles[1] = Complex::new(-2.0, 0.5);
         assert!(design(&input).unwrap_err().contains("conjugat"));
     }
+
+    /// The culprit search names each parameter whose nominal value alone makes the test
+    /// pass, in field order, with its value as given; none such names them all.
+    #[test]
+    fn culprits_are_the_parameters_whose_nominal_value_alone_fixes_it() {
+        let mut plant = Params::PAPER;
+        (plant.kt, plant.m2, plant.b1) = (0.0, 1e300, 0.5);
+        // m2 and b1 differ from the paper's values too, but alone fix nothing.
+        let kt_fixes = |p: &Params| p.kt > 0.0;
+        assert_eq!(culprits(&plant, kt_fixes), "parameter Kt = 0 makes");
+        let either_fixes = |p: &Params| p.kt > 0.0 || p.m2 < 1.0;
+        assert_eq!(
+            culprits(&plant, either_fixes),
+            "parameters m2 = 1e+300 or Kt = 0 make"
+        );
+        let both_needed = |p: &Params| p.kt > 0.0 && p.m2 < 1.0;
+        assert!(
+            culprits(&plant, both_needed).starts_with("the combination of the plant parameters")
+        );
+    }
 }
