@@ -171,7 +171,9 @@ impl Stepping<'_> {
         let (t0, h) = (settings.start_time, settings.step);
         for k in 0..=n_steps {
             let t = t0 + k as f64 * h;
-            self.propagate(t, h)?;
+            // Only a capturing run keeps the connector values (the inputs it replays).
+            let keep = self.state.inputs.is_some();
+            self.propagate(t, h, keep)?;
             self.state.record(self.plan, t);
             self.state.capture(); // the last point's too: its values are recorded
             if k == n_steps {
@@ -187,7 +189,7 @@ impl Stepping<'_> {
     fn jacobi(&mut self, settings: &RunSettings, n_steps: usize) -> Result<(), Error> {
         if settings.ordering == Ordering::JacobiIvp {
             let (t0, h) = (settings.start_time, settings.step);
-            self.propagate(t0, h)?;
+            self.propagate(t0, h, true)?; // the connector values plain Jacobi starts from
         }
         let (plan, links) = (self.plan, self.links);
         let (state, instances) = (&mut *self.state, &mut *self.instances);
@@ -216,8 +218,9 @@ impl Stepping<'_> {
     }
 
     /// One pass of the Gauss-Seidel actions at a communication point: inputs set from the
-    /// values just read, in the order of the connection graph.
-    fn propagate(&mut self, t: f64, h: f64) -> Result<(), Error> {
+    /// values just read, in the order of the connection graph; with `keep_connectors`,
+    /// each connector value is also kept.
+    fn propagate(&mut self, t: f64, h: f64, keep_connectors: bool) -> Result<(), Error> {
         let (plan, links) = (self.plan, self.links);
         let (state, instances) = (&mut *self.state, &mut *self.instances);
         for action in &plan.point {
@@ -228,10 +231,12 @@ impl Stepping<'_> {
                     state.fetch(fetch, &mut instances[fetch.comp])?;
                 }
                 Action::Push(c) => {
-                    for &(link, source) in &plan.point_links[c] {
-                        state.connect(&links[link], source);
+                    if keep_connectors {
+                        for &(link, source) in &plan.point_links[c] {
+                            state.connect(&links[link], source);
+                        }
                     }
-                    state.push(&plan.pushes[c], &mut instances[c])?;
+                    state.push_reads(&plan.point_pushes[c], &mut instances[c])?;
                 }
             }
         }

@@ -7,7 +7,7 @@ use crate::Error;
 use crate::model_description::Causality;
 
 use super::System;
-use super::connections::coupling;
+use super::connections::{Link, coupling};
 use super::settings::{Drive, Ordering, RunSettings};
 use super::state::{Kind, PerKind, kind_of};
 
@@ -24,8 +24,9 @@ pub(super) struct Fetch {
 #[derive(Debug, Default)]
 pub(super) struct Push {
     pub(super) vrs: PerKind<Vec<u32>>,
-    /// The connector slot of each input.
-    pub(super) connectors: PerKind<Vec<usize>>,
+    /// The slot each input's value is gathered from: its connector value's,
+    /// or (a Gauss-Seidel point) its source value's among the values read.
+    pub(super) from: PerKind<Vec<usize>>,
 }
 
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -43,9 +44,14 @@ pub(super) struct Plan {
     pub(super) point: Vec<Action>,
     /// Per component: everything it records or connects, read last.
     pub(super) final_fetch: Vec<Fetch>,
+    /// Per component: its inputs from the connector values (Jacobi, and the
+    /// FMUs alone replaying them).
     pub(super) pushes: Vec<Push>,
+    /// Per component: its inputs straight from the values `point` read.
+    pub(super) point_pushes: Vec<Push>,
     /// Per component: the links into it, each with the slot of its source
-    /// value in `point` (what its push connects first).
+    /// value in `point` (the connector values a capturing run keeps, and
+    /// Jacobi-IVP starts from).
     pub(super) point_links: Vec<Vec<(usize, usize)>>,
     /// Per link: the slot of its source value in `final_fetch`.
     pub(super) final_source: Vec<usize>,
@@ -172,7 +178,8 @@ impl System {
             fetches: point.fetches,
             point: point.actions,
             final_fetch,
-            pushes: self.pushes(),
+            pushes: self.pushes(|_, link| link.slot),
+            point_pushes: self.pushes(|l, _| point.source[l]),
             point_links: (0..n)
                 .map(|c| {
                     let into_c = self.links.iter().enumerate().filter(|(_, l)| l.dst == c);
@@ -360,18 +367,19 @@ impl System {
         })
     }
 
-    /// Each component's connected inputs, in connection order.
-    fn pushes(&self) -> Vec<Push> {
+    /// Each component's connected inputs, in connection order, each gathered
+    /// from the slot `from(link index, link)`.
+    fn pushes(&self, from: impl Fn(usize, &Link) -> usize) -> Vec<Push> {
         (0..self.components.len())
             .map(|c| {
                 let mut p = Push::default();
-                for link in self.links.iter().filter(|l| l.dst == c) {
+                for (l, link) in self.links.iter().enumerate().filter(|(_, l)| l.dst == c) {
                     let k = link.kind;
                     p.vrs[k].push(
                         self.components[c].fmu.model_description.variables[link.dst_var]
                             .value_reference,
                     );
-                    p.connectors[k].push(link.slot);
+                    p.from[k].push(from(l, link));
                 }
                 p
             })

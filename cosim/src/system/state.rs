@@ -126,18 +126,54 @@ impl State {
         Ok(())
     }
 
+    /// Sets the inputs of `p` from the connector values.
     pub(super) fn push(&mut self, p: &Push, instance: &mut Instance) -> Result<(), Error> {
+        self.push_from::<false>(p, instance)
+    }
+
+    /// Sets the inputs of `p` straight from the values read (a Gauss-Seidel point).
+    pub(super) fn push_reads(&mut self, p: &Push, instance: &mut Instance) -> Result<(), Error> {
+        self.push_from::<true>(p, instance)
+    }
+
+    /// Sets the inputs of `p` from the values read (`READS`) or the connector values.
+    fn push_from<const READS: bool>(
+        &mut self,
+        p: &Push,
+        instance: &mut Instance,
+    ) -> Result<(), Error> {
         let PerKind { real, int, bool } = &p.vrs;
-        let slots = &p.connectors;
-        let (s, c) = (&mut self.scratch_real, &self.connector_real);
+        let slots = &p.from;
+        let (s, c) = (
+            &mut self.scratch_real,
+            if READS {
+                &self.real
+            } else {
+                &self.connector_real
+            },
+        );
         push(s, c, &slots[Kind::Real], real, |v, x| {
             instance.set_real(v, x)
         })?;
-        let (s, c) = (&mut self.scratch_int, &self.connector_int);
+        let (s, c) = (
+            &mut self.scratch_int,
+            if READS {
+                &self.int
+            } else {
+                &self.connector_int
+            },
+        );
         push(s, c, &slots[Kind::Int], int, |v, x| {
             instance.set_integer(v, x)
         })?;
-        let (s, c) = (&mut self.scratch_bool, &self.connector_bool);
+        let (s, c) = (
+            &mut self.scratch_bool,
+            if READS {
+                &self.bool
+            } else {
+                &self.connector_bool
+            },
+        );
         push(s, c, &slots[Kind::Bool], bool, |v, x| {
             instance.set_boolean(v, x)
         })
@@ -202,11 +238,11 @@ fn recorded(real: &[f64], int: &[i32], bool: &[i32], (kind, slot): (Kind, usize)
     }
 }
 
-/// Sets the variables `vrs` of one kind (none: no call) to the connector values of
+/// Sets the variables `vrs` of one kind (none: no call) to the `values` of
 /// `slots`, gathered in `scratch`.
 fn push<T: Copy>(
     scratch: &mut Vec<T>,
-    connectors: &[T],
+    values: &[T],
     slots: &[usize],
     vrs: &[u32],
     set: impl FnOnce(&[u32], &[T]) -> Result<(), Error>,
@@ -215,6 +251,6 @@ fn push<T: Copy>(
         return Ok(());
     }
     scratch.clear();
-    scratch.extend(slots.iter().map(|&s| connectors[s]));
+    scratch.extend(slots.iter().map(|&s| values[s]));
     set(vrs, scratch)
 }
