@@ -57,6 +57,9 @@ pub(super) struct Plan {
     pub(super) final_source: Vec<usize>,
     /// Per recorded column: (kind, slot) where the ordering reads it.
     pub(super) record: Vec<(Kind, usize)>,
+    /// The slots of `record` when every column is a Real (the usual case: a
+    /// row is then a gather of Reals).
+    pub(super) record_reals: Option<Vec<usize>>,
     /// Per recorded column: (kind, slot in `final_fetch`), and its component.
     pub(super) record_final: Vec<(Kind, usize)>,
     pub(super) record_component: Vec<usize>,
@@ -187,6 +190,10 @@ impl System {
                 })
                 .collect(),
             final_source,
+            record_reals: record
+                .iter()
+                .map(|&(kind, slot)| (kind == Kind::Real).then_some(slot))
+                .collect(),
             record,
             record_final,
             record_component: record_order.iter().map(|&(c, _)| c).collect(),

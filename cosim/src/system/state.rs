@@ -224,8 +224,13 @@ impl State {
             ..
         } = self;
         recording.time.push(t);
-        let row = plan.record.iter().map(|&c| recorded(real, int, bool, c));
-        recording.values.extend(row);
+        match &plan.record_reals {
+            Some(slots) => recording.values.extend(slots.iter().map(|&s| real[s])),
+            None => {
+                let row = plan.record.iter().map(|&c| recorded(real, int, bool, c));
+                recording.values.extend(row);
+            }
+        }
     }
 }
 
