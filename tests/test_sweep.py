@@ -198,7 +198,8 @@ def test_the_sweep_benchmark_measures_its_bound_before_and_after_and_says_if_it_
     out = capsys.readouterr().out
     assert "4 runs of 0.3 s" in out and "4 ok" in out, out
     before, after = (f"{1e3 * a:.2f}" for a in alone)
-    assert f"the FMUs alone: {before} ms of CPU per run before the sweep and {after} after" in out, out
+    assert (f"the FMUs alone (instantiated, initialized and stepped): {before} ms of CPU per run before the "
+            f"sweep and {after} after") in out, out
     bound = sum(alone) / 2 * 4 / rs.cores()  # the mean of the two, for 4 runs on these cores
     assert f"so {bound:.1f} s on {rs.cores()} cores: the sweep runs at" in out, out
     if warned is None:

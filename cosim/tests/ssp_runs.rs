@@ -185,6 +185,11 @@ fn fmus_stepped_alone_replay_the_coupled_run() {
             for a in &alone {
                 assert_eq!(a.steps, 1000);
                 assert!(a.seconds > 0.0, "{}: timed", a.component);
+                assert!(
+                    a.init_seconds > 0.0,
+                    "{}: initialization timed",
+                    a.component
+                );
                 assert!(!a.last.is_empty());
                 for (name, value) in &a.last {
                     let column = run.recording.column(name).unwrap();

@@ -98,10 +98,11 @@ def main(argv=None):
 
     samples = {k: [] for k in ("plant", "controller", "reads", "init", "raw", "loop")}
     for _ in range(args.runs):
-        alone = dict(system.fmus_alone(STOP, STEP, parameters=parameters, record=record))
+        alone = {c: s for c, s, _ in system.fmus_alone(STOP, STEP, parameters=parameters, record=record)}
         samples["plant"].append(alone["plant"])
         samples["controller"].append(alone["controller"])
-        reading = dict(system.fmus_alone(STOP, STEP, parameters=parameters, record=record, read=True))
+        reading = {c: s for c, s, _ in system.fmus_alone(STOP, STEP, parameters=parameters, record=record,
+                                                        read=True)}
         samples["reads"].append(sum(reading.values()) - sum(alone.values()))
         samples["init"].append(cpu_time(lambda: system.run(STEP, STEP, parameters=parameters, record=record), 1))
         samples["raw"].append(cpu_time(lambda: system.run(STOP, STEP, parameters=parameters, record=record), 1))

@@ -303,8 +303,9 @@ def benchmark(n_runs, engine=None, scheduler=None, n_workers=DEFAULT_WORKERS, st
 
 
 def fmus_alone_per_run(points, sample=40):
-    """CPU seconds per run of the FMUs alone (each stepped through the run with its inputs
-    replayed, nothing read: the floor of any master), the mean over `sample` of the points."""
+    """CPU seconds per run of the FMUs alone (each instantiated and initialized, then stepped
+    through the run with its inputs replayed, nothing read: the floor of any master), the mean
+    over `sample` of the points."""
     from .native import Loop, _parameters
     from .master import scenario
 
@@ -316,8 +317,8 @@ def fmus_alone_per_run(points, sample=40):
         stop_time, step = kw.pop("stop_time", 10.0), kw.pop("step", 1e-3)
         kw.pop("ordering", None)
         parameters = _parameters(*scenario(**kw))
-        total += sum(s for _, s in loop.system.fmus_alone(stop_time, step, parameters=parameters,
-                                                          record=list(metrics.NEEDS)))
+        alone = loop.system.fmus_alone(stop_time, step, parameters=parameters, record=list(metrics.NEEDS))
+        total += sum(steps + init for _, steps, init in alone)
     return total / len(chosen)
 
 
@@ -365,8 +366,8 @@ def main(argv=None):
         alone = (before + after) / 2
         n = cores()
         bound = alone * args.runs / n
-        print(f"the FMUs alone: {1e3 * before:.2f} ms of CPU per run before the sweep and {1e3 * after:.2f} after "
-              f"(means of a sample of the same runs), so {bound:.1f} s on {n} cores: the sweep runs at "
+        print(f"the FMUs alone (instantiated, initialized and stepped): {1e3 * before:.2f} ms of CPU per run "
+              f"before the sweep and {1e3 * after:.2f} after (means of a sample of the same runs), so {bound:.1f} s on {n} cores: the sweep runs at "
               f"{100 * bound / seconds:.0f} % of that bound (target >= 75 %; >= 10^4 runs in <= 60 s)")
         change = after / before - 1
         if abs(change) > 0.1:

@@ -302,7 +302,8 @@ impl System {
     /// coupled run, then each FMU stepped alone through the same points with
     /// its inputs replayed (fmi2Set + fmi2DoStep; with read=True also reading
     /// what the coupled run reads of it). Returns [(component, CPU seconds of
-    /// that loop)], in component order.
+    /// that loop, CPU seconds of its instantiation and initialization)], in
+    /// component order.
     #[pyo3(signature = (stop_time, step, ordering = "gauss-seidel", start_time = 0.0, parameters = None, record = None, read = false))]
     #[allow(clippy::too_many_arguments)]
     fn fmus_alone(
@@ -315,7 +316,7 @@ impl System {
         parameters: Option<&Bound<'_, PyAny>>,
         record: Option<Vec<String>>,
         read: bool,
-    ) -> PyResult<Vec<(String, f64)>> {
+    ) -> PyResult<Vec<(String, f64, f64)>> {
         let mut settings = run_settings(
             stop_time,
             step,
@@ -331,7 +332,7 @@ impl System {
             .map_err(|f| CosimError::new_err(f.error.to_string()))?;
         Ok(alone
             .into_iter()
-            .map(|a| (a.component, a.seconds))
+            .map(|a| (a.component, a.seconds, a.init_seconds))
             .collect())
     }
 

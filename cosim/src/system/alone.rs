@@ -13,6 +13,10 @@ pub struct Alone {
     /// CPU seconds ([`crate::cpu_time`]) of its loop of input sets and
     /// fmi2DoStep calls (and reads).
     pub seconds: f64,
+    /// CPU seconds of its instantiation and initialization (the parameters
+    /// set, up to fmi2ExitInitializationMode): work every run of it needs,
+    /// whatever the master.
+    pub init_seconds: f64,
     pub steps: usize,
     /// Its recorded variables (`component.variable`) after the last step.
     pub last: Vec<(String, f64)>,
@@ -24,7 +28,7 @@ impl System {
     /// through the same communication points, its connected inputs set before
     /// each step to the values the coupled run gave it (one fmi2Set call per
     /// type, then fmi2DoStep; nothing read). Each component's time covers
-    /// that loop only; its recorded variables are read once at the end, and
+    /// that loop only (its instantiation and initialization apart); its recorded variables are read once at the end, and
     /// equal the coupled run's last row bit for bit (the FMU did the same
     /// work). With `read`, each FMU also has what the coupled run reads of it
     /// (its connected and recorded variables) read after each step, in the
@@ -43,7 +47,9 @@ impl System {
         let mut alone = Vec::new();
         for c in 0..self.components.len() {
             let _ = crate::log::take();
+            let instantiated = crate::cpu_time();
             let mut instance = self.start(c, settings, &parameters)?;
+            let init_seconds = crate::cpu_time() - instantiated;
             let mut state = State::new(&plan, &self.links, 0);
             let (t0, h) = (settings.start_time, settings.step);
             let mut t = t0;
@@ -78,6 +84,7 @@ impl System {
             alone.push(Alone {
                 component: self.components[c].name.clone(),
                 seconds,
+                init_seconds,
                 steps: n_steps,
                 last,
             });
