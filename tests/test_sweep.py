@@ -208,6 +208,22 @@ def test_the_sweep_benchmark_measures_its_bound_before_and_after_and_says_if_it_
         assert f"warning: the FMUs alone ran {warned} after the sweep than before it" in out, out
 
 
+def test_the_bound_counts_each_fmus_initialization_as_well_as_its_steps(monkeypatch):
+    """Every run instantiates and initializes its FMUs whatever the master, so the FMUs-alone
+    time per run the bound is made of is their steps plus that, for each FMU."""
+    import rip.native
+
+    class System:
+        def fmus_alone(self, stop_time, step, parameters, record):
+            return [("plant", 2.0, 0.5), ("controller", 1.0, 0.25)]  # (steps, initialization) in s
+
+    class Loop:
+        system = System()
+
+    monkeypatch.setattr(rip.native.Loop, "cached", classmethod(lambda cls: Loop()))
+    assert rs.fmus_alone_per_run(rs.benchmark_points(3, 0.1)) == 3.75
+
+
 def test_a_scheduler_that_does_not_answer_is_an_error_naming_it(tmp_path, capsys):
     """No scheduler at the address: the error names it, and the command line says it without a
     traceback."""
