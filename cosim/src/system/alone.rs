@@ -28,11 +28,12 @@ impl System {
     /// through the same communication points, its connected inputs set before
     /// each step to the values the coupled run gave it (one fmi2Set call per
     /// type, then fmi2DoStep; nothing read). Each component's time covers
-    /// that loop only (its instantiation and initialization apart); its recorded variables are read once at the end, and
-    /// equal the coupled run's last row bit for bit (the FMU did the same
-    /// work). With `read`, each FMU also has what the coupled run reads of it
-    /// (its connected and recorded variables) read after each step, in the
-    /// same calls: what a master's reads cost inside the FMU.
+    /// that loop only (its instantiation and initialization are timed apart);
+    /// its recorded variables are read once at the end, and equal the coupled
+    /// run's last row bit for bit (the FMU did the same work). With `read`,
+    /// each FMU also has what the coupled run reads of it (its connected and
+    /// recorded variables) read after each step, in the same calls: what a
+    /// master's reads cost inside the FMU.
     pub fn fmus_alone(
         &self,
         settings: &RunSettings,

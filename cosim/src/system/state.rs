@@ -144,37 +144,25 @@ impl State {
     ) -> Result<(), Error> {
         let PerKind { real, int, bool } = &p.vrs;
         let slots = &p.from;
-        let (s, c) = (
-            &mut self.scratch_real,
-            if READS {
-                &self.real
-            } else {
-                &self.connector_real
-            },
-        );
-        push(s, c, &slots[Kind::Real], real, |v, x| {
+        let (reals, ints, bools) = if READS {
+            (&self.real, &self.int, &self.bool)
+        } else {
+            (
+                &self.connector_real,
+                &self.connector_int,
+                &self.connector_bool,
+            )
+        };
+        let s = &mut self.scratch_real;
+        push(s, reals, &slots[Kind::Real], real, |v, x| {
             instance.set_real(v, x)
         })?;
-        let (s, c) = (
-            &mut self.scratch_int,
-            if READS {
-                &self.int
-            } else {
-                &self.connector_int
-            },
-        );
-        push(s, c, &slots[Kind::Int], int, |v, x| {
+        let s = &mut self.scratch_int;
+        push(s, ints, &slots[Kind::Int], int, |v, x| {
             instance.set_integer(v, x)
         })?;
-        let (s, c) = (
-            &mut self.scratch_bool,
-            if READS {
-                &self.bool
-            } else {
-                &self.connector_bool
-            },
-        );
-        push(s, c, &slots[Kind::Bool], bool, |v, x| {
+        let s = &mut self.scratch_bool;
+        push(s, bools, &slots[Kind::Bool], bool, |v, x| {
             instance.set_boolean(v, x)
         })
     }
