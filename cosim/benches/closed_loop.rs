@@ -126,8 +126,9 @@ fn main() {
     );
     println!(
         "plant, control: each FMU stepped alone through the 10 000 steps, its inputs replayed \
-         (fmi2Set + fmi2DoStep); +reads: what it adds to those runs alone to read, after each step, \
-         what the loop reads of each FMU (these FMUs compute their outputs when they are read); init: instantiation and \
+         (fmi2Set + fmi2DoStep); +reads: what it adds to those runs alone to read what the loop \
+         reads of each FMU where the loop reads it (these FMUs compute their outputs when they are \
+         read: the controller its law, once per step, as in the loop); init: instantiation and \
          initialization of both; loop = run - init; master+% = loop / (plant + control) - 1; \
          own+% = loop / (plant + control + reads) - 1, the master's own work"
     );

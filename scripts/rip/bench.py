@@ -4,8 +4,8 @@
 
 - the FMUs alone: each stepped through the 10 000 steps with its inputs replayed from a coupled
   run (fmi2Set + fmi2DoStep, nothing read: rip_cosim System.fmus_alone), the floor any master
-  pays; "+ reads" adds, in those runs alone, reading what the loop reads of each FMU (the calls, and the outputs
-  these FMUs compute when they are read);
+  pays; "+ reads" adds, in those runs alone, reading what the loop reads of each FMU where the loop reads it
+  (the calls, and the outputs these FMUs compute when they are read);
 - native: the Rust master (cosim/) through the extension rip_cosim, recording the states, u,
   effort and cost (what rip.metrics needs, rip.metrics.NEEDS), and through rip.native.Loop.run,
   which records every output and builds the Result as rip.simulate does;
@@ -146,7 +146,7 @@ def main(argv=None):
     print(f"  native >= 1000x real time (<= 10 ms):    {STOP / native:7.0f}x  {verdict(native <= 0.01)}")
     over = (native - m["init"]) / stepping - 1
     print(f"  master adds <= 20 % to the FMUs' doStep: {100 * over:6.0f} %  {verdict(over <= 0.2)}"
-          f"  (of which the fmi2GetReal calls that read the FMUs after each step: {100 * m['reads'] / stepping:.0f} %, "
+          f"  (of which the fmi2GetReal calls that read the FMUs where the loop reads them: {100 * m['reads'] / stepping:.0f} %, "
           f"the master's own work: {100 * own:.0f} % of doStep + reads)")
     print(f"  >= 30x the fmpy master (Result to Result): {fmpy / m['loop']:6.0f}x  {verdict(fmpy / m['loop'] >= 30)}"
           f"  ({fmpy / native:.0f}x recording states and u)")

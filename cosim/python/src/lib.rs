@@ -301,7 +301,8 @@ impl System {
     /// What the FMUs cost on their own (cosim's `System::fmus_alone`): the
     /// coupled run, then each FMU stepped alone through the same points with
     /// its inputs replayed (fmi2Set + fmi2DoStep; with read=True also reading
-    /// what the coupled run reads of it). Returns [(component, CPU seconds of
+    /// what the coupled run reads of it, where it reads it, each value read
+    /// checked against the coupled run's). Returns [(component, CPU seconds of
     /// that loop, CPU seconds of its instantiation and initialization)], in
     /// component order.
     #[pyo3(signature = (stop_time, step, ordering = "gauss-seidel", start_time = 0.0, parameters = None, record = None, read = false))]

@@ -1,10 +1,14 @@
 //! What the FMUs cost on their own, without a master: the floor of any master.
 
 use super::System;
+use super::connections::{Typed, coupling};
 use super::orderings::drive;
+use super::plan::{Action, Plan};
 use super::results::{Failure, Run};
 use super::settings::{Ordering, RunSettings};
-use super::state::State;
+use super::state::{Inputs, State};
+use crate::Error;
+use crate::fmu::Instance;
 
 /// One FMU stepped alone ([`System::fmus_alone`]).
 #[derive(Clone, Debug)]
@@ -30,67 +34,215 @@ impl System {
     /// type, then fmi2DoStep; nothing read). Each component's time covers
     /// that loop only (its instantiation and initialization are timed apart);
     /// its recorded variables are read once at the end, and equal the coupled
-    /// run's last row bit for bit (the FMU did the same work). With `read`,
-    /// each FMU also has what the coupled run reads of it (its connected and
-    /// recorded variables) read after each step, in the same calls: what a
-    /// master's reads cost inside the FMU.
+    /// run's last row bit for bit (the FMU did the same work).
+    ///
+    /// With `read`, each FMU also has what the coupled run reads of it (its
+    /// connected and recorded variables) read where the coupled run reads it:
+    /// what a master's reads cost inside the FMU. In a Gauss-Seidel point
+    /// that is among its sets in the point's order (the controller's inputs
+    /// set, then its u read, which computes the law that its step then
+    /// uses), in Jacobi after its step. Every value it reads for a
+    /// connection must then be the coupled run's, bit for bit, or the call
+    /// fails: the FMU did not replay its run, and its figures would not be
+    /// those of the coupled run's work.
     pub fn fmus_alone(
         &self,
         settings: &RunSettings,
         read: bool,
     ) -> Result<(Run, Vec<Alone>), Failure> {
-        let n_steps = settings.steps()?;
         let mut parameters = self.resolve_parameters(&self.parameters)?;
         parameters.extend(self.resolve_parameters(&settings.parameters)?);
         let plan = self.plan(settings)?;
         let mut run = self.run_capturing(settings, true)?;
         let inputs = run.inputs.take().expect("a capturing run keeps its inputs");
-        let mut alone = Vec::new();
+        let mut alone = Vec::with_capacity(self.components.len());
         for c in 0..self.components.len() {
-            let _ = crate::log::take();
-            let instantiated = crate::cpu_time();
-            let mut instance = self.start(c, settings, &parameters)?;
-            let init_seconds = crate::cpu_time() - instantiated;
-            let mut state = State::new(&plan, &self.links, 0);
-            let (t0, h) = (settings.start_time, settings.step);
-            let mut t = t0;
-            let started = crate::cpu_time();
-            for k in 0..n_steps {
-                state.load_connectors(&inputs, k);
-                state.push(&plan.pushes[c], &mut instance)?;
-                drive(&plan, c, &mut instance, t, h)?;
-                instance.do_step(t, h)?;
-                if read {
-                    state.fetch(&plan.final_fetch[c], &mut instance)?;
-                }
-                // the coupled run's clock: t0 + k h, or accumulated
-                t = match settings.ordering {
-                    Ordering::GaussSeidel => t0 + (k + 1) as f64 * h,
-                    Ordering::Jacobi | Ordering::JacobiIvp => t + h,
-                };
-            }
-            let seconds = crate::cpu_time() - started;
-            if inputs.rows > n_steps {
-                // Gauss-Seidel records the last point with its inputs set.
-                state.load_connectors(&inputs, n_steps);
-                state.push(&plan.pushes[c], &mut instance)?;
-                drive(&plan, c, &mut instance, t, h)?;
-            }
-            state.fetch(&plan.final_fetch[c], &mut instance)?;
-            let last = (0..plan.columns.len())
-                .filter(|&j| plan.record_component[j] == c)
-                .map(|j| (plan.columns[j].clone(), state.value(plan.record_final[j])))
-                .collect();
-            let _ = instance.terminate();
-            alone.push(Alone {
-                component: self.components[c].name.clone(),
-                seconds,
-                init_seconds,
-                steps: n_steps,
-                last,
-            });
+            alone.push(self.step_alone(c, settings, &plan, &parameters, &inputs, read)?);
         }
         let _ = crate::log::take();
         Ok((run, alone))
+    }
+
+    /// Component `c` instantiated, initialized and stepped alone with the
+    /// connector values `inputs` of a capturing run ([`System::fmus_alone`]).
+    fn step_alone(
+        &self,
+        c: usize,
+        settings: &RunSettings,
+        plan: &Plan,
+        parameters: &[(usize, u32, Typed)],
+        inputs: &Inputs,
+        read: bool,
+    ) -> Result<Alone, Error> {
+        let n_steps = settings.steps()?;
+        let gauss_seidel = settings.ordering == Ordering::GaussSeidel;
+        // Its part of a Gauss-Seidel point, in the point's order.
+        let point: Vec<Action> = plan
+            .point
+            .iter()
+            .copied()
+            .filter(|&action| match action {
+                Action::Push(d) | Action::Drive(d) => d == c,
+                Action::Fetch(f) => plan.fetches[f].comp == c,
+            })
+            .collect();
+        // The links out of it, each with the slot the ordering reads its source into.
+        let outgoing: Vec<(usize, usize)> = (0..self.links.len())
+            .filter(|&l| self.links[l].src == c)
+            .map(|l| {
+                let source = if gauss_seidel {
+                    plan.point_links[self.links[l].dst]
+                        .iter()
+                        .find(|&&(link, _)| link == l)
+                        .map(|&(_, source)| source)
+                        .expect("a Gauss-Seidel point reads the source of every link")
+                } else {
+                    plan.final_source[l]
+                };
+                (l, source)
+            })
+            .collect();
+        // The first link whose value read differs from the coupled run's: (link, value, t, k).
+        let mut differs = None;
+        let _ = crate::log::take();
+        let instantiated = crate::cpu_time();
+        let mut instance = self.start(c, settings, parameters)?;
+        let init_seconds = crate::cpu_time() - instantiated;
+        let mut state = State::new(plan, &self.links, 0);
+        let (t0, h) = (settings.start_time, settings.step);
+        let mut t = t0;
+        let started = crate::cpu_time();
+        for k in 0..n_steps {
+            state.load_connectors(inputs, k);
+            let read_before = if read && gauss_seidel {
+                read_point(plan, &point, &mut state, &mut instance, t, h)?;
+                true
+            } else {
+                state.push(&plan.pushes[c], &mut instance)?;
+                drive(plan, c, &mut instance, t, h)?;
+                // Jacobi: step k starts with what the reads after step k - 1 gave.
+                read && k > 0
+            };
+            if read_before && differs.is_none() {
+                differs = outgoing
+                    .iter()
+                    .find(|&&(l, source)| !state.connector_is(&self.links[l], source))
+                    .map(|&(l, source)| (l, state.value_at(&self.links[l], source), t, k));
+            }
+            instance.do_step(t, h)?;
+            if read && !gauss_seidel {
+                state.fetch(&plan.final_fetch[c], &mut instance)?;
+            }
+            // the coupled run's clock: t0 + k h, or accumulated
+            t = match settings.ordering {
+                Ordering::GaussSeidel => t0 + (k + 1) as f64 * h,
+                Ordering::Jacobi | Ordering::JacobiIvp => t + h,
+            };
+        }
+        let seconds = crate::cpu_time() - started;
+        if let Some((l, alone, at, k)) = differs {
+            let link = &self.links[l];
+            let variable = &self.components[c].fmu.model_description.variables[link.src_var];
+            let coupled = inputs.value(link, k);
+            return Err(coupling(
+                format!("{} stepped alone", self.components[c].name),
+                format!(
+                    "at t = {at} it read {} = {alone}, where the coupled run read {coupled}: \
+                     the FMU does not replay its run from the same inputs, so its figures are \
+                     not those of the coupled run's work",
+                    variable.name
+                ),
+            ));
+        }
+        if inputs.rows > n_steps {
+            // Gauss-Seidel records the last point with its inputs set.
+            state.load_connectors(inputs, n_steps);
+            state.push(&plan.pushes[c], &mut instance)?;
+            drive(plan, c, &mut instance, t, h)?;
+        }
+        state.fetch(&plan.final_fetch[c], &mut instance)?;
+        let last = (0..plan.columns.len())
+            .filter(|&j| plan.record_component[j] == c)
+            .map(|j| (plan.columns[j].clone(), state.value(plan.record_final[j])))
+            .collect();
+        let _ = instance.terminate();
+        Ok(Alone {
+            component: self.components[c].name.clone(),
+            seconds,
+            init_seconds,
+            steps: n_steps,
+            last,
+        })
+    }
+}
+
+/// One FMU's part `point` of a Gauss-Seidel point at t, in the point's
+/// order: its inputs set from the connector values, its step inputs, its reads.
+fn read_point(
+    plan: &Plan,
+    point: &[Action],
+    state: &mut State,
+    instance: &mut Instance,
+    t: f64,
+    h: f64,
+) -> Result<(), Error> {
+    for &action in point {
+        match action {
+            Action::Push(c) => state.push(&plan.pushes[c], instance)?,
+            Action::Drive(c) => drive(plan, c, instance, t, h)?,
+            Action::Fetch(f) => state.fetch(&plan.fetches[f], instance)?,
+        }
+    }
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use std::path::Path;
+
+    use super::super::state::Inputs;
+    use super::super::{Ordering, RunSettings, System};
+
+    /// The paper's loop as `./scripts/build` packs it.
+    fn paper_loop() -> System {
+        let ssp =
+            Path::new(env!("CARGO_MANIFEST_DIR")).join("../dist/RotaryInvertedPendulumLoop.ssp");
+        System::from_ssp(&ssp).unwrap_or_else(|e| panic!("{e} (run ./scripts/build first)"))
+    }
+
+    /// Stepped alone from an input the coupled run did not give it, the plant
+    /// goes another way: with reads, the first state it reads that differs
+    /// from the coupled run's is an error naming it; without, nothing is read.
+    #[test]
+    fn reads_that_are_not_the_coupled_runs_are_refused() {
+        let system = paper_loop();
+        let plant = system
+            .components
+            .iter()
+            .position(|c| c.name == "plant")
+            .expect("the loop has a plant");
+        for ordering in Ordering::ALL {
+            let settings = RunSettings::new(0.0, 0.1, 1e-3, ordering);
+            let parameters = system.resolve_parameters(&system.parameters).unwrap();
+            let plan = system.plan(&settings).unwrap();
+            let mut run = system.run_capturing(&settings, true).unwrap();
+            let mut inputs = run.inputs.take().unwrap();
+            let replay = |inputs: &Inputs, read| {
+                system.step_alone(plant, &settings, &plan, &parameters, inputs, read)
+            };
+            for read in [false, true] {
+                replay(&inputs, read).unwrap_or_else(|e| panic!("{ordering}: {e}"));
+            }
+            let u = system.links.iter().find(|l| l.dst == plant).unwrap();
+            let per_row = inputs.real.len() / inputs.rows;
+            inputs.real[50 * per_row + u.slot] += 0.01; // the u of step 50
+            assert!(replay(&inputs, false).is_ok(), "{ordering}: nothing read");
+            let error = replay(&inputs, true).unwrap_err().to_string();
+            assert!(
+                error.starts_with("plant stepped alone: at t = 0.051")
+                    && error.contains("where the coupled run read"),
+                "{ordering}: {error}"
+            );
+        }
     }
 }
