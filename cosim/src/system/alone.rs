@@ -102,7 +102,7 @@ impl System {
                 (l, source)
             })
             .collect();
-        // The first link whose value read differs from the coupled run's: (link, value, t, k).
+        // The first link whose value read differs from the coupled run's: (link, read, coupled, t).
         let mut differs = None;
         let _ = crate::log::take();
         let instantiated = crate::cpu_time();
@@ -124,10 +124,10 @@ impl System {
                 read && k > 0
             };
             if read_before && differs.is_none() {
-                differs = outgoing
-                    .iter()
-                    .find(|&&(l, source)| !state.connector_is(&self.links[l], source))
-                    .map(|&(l, source)| (l, state.value_at(&self.links[l], source), t, k));
+                differs = outgoing.iter().find_map(|&(l, source)| {
+                    let (read, coupled) = state.differs(&self.links[l], source)?;
+                    Some((l, read, coupled, t))
+                });
             }
             instance.do_step(t, h)?;
             if read && !gauss_seidel {
@@ -140,10 +140,9 @@ impl System {
             };
         }
         let seconds = crate::cpu_time() - started;
-        if let Some((l, alone, at, k)) = differs {
-            let link = &self.links[l];
-            let variable = &self.components[c].fmu.model_description.variables[link.src_var];
-            let coupled = inputs.value(link, k);
+        if let Some((l, alone, coupled, at)) = differs {
+            let variable =
+                &self.components[c].fmu.model_description.variables[self.links[l].src_var];
             return Err(coupling(
                 format!("{} stepped alone", self.components[c].name),
                 format!(

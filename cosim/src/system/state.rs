@@ -68,20 +68,6 @@ pub(crate) struct Inputs {
     pub(super) bool: Vec<i32>,
 }
 
-impl Inputs {
-    /// The connector value of `link` that step `k` started with, as recorded (f64).
-    pub(super) fn value(&self, link: &Link, k: usize) -> f64 {
-        fn at<T: Copy>(row: &[T], k: usize, rows: usize, slot: usize) -> T {
-            row[k * (row.len() / rows) + slot]
-        }
-        match link.kind {
-            Kind::Real => at(&self.real, k, self.rows, link.slot),
-            Kind::Int => f64::from(at(&self.int, k, self.rows, link.slot)),
-            Kind::Bool => f64::from(at(&self.bool, k, self.rows, link.slot)),
-        }
-    }
-}
-
 /// The values of a run: what was read (by slot), the connector values (by
 /// link slot), the scratch buffers of the sets, and the recording.
 pub(super) struct State {
@@ -217,18 +203,21 @@ impl State {
         }
     }
 
-    /// Whether the read value in `source` is the connector value of `link`, bit for bit.
-    pub(super) fn connector_is(&self, link: &Link, source: usize) -> bool {
-        match link.kind {
-            Kind::Real => self.connector_real[link.slot].to_bits() == self.real[source].to_bits(),
-            Kind::Int => self.connector_int[link.slot] == self.int[source],
-            Kind::Bool => self.connector_bool[link.slot] == self.bool[source],
-        }
-    }
-
-    /// The read value in `source`, of `link`'s kind, as recorded (f64).
-    pub(super) fn value_at(&self, link: &Link, source: usize) -> f64 {
-        self.value((link.kind, source))
+    /// The read value in `source` and the connector value of `link`, as
+    /// recorded (f64), if they differ (Reals bit for bit).
+    pub(super) fn differs(&self, link: &Link, source: usize) -> Option<(f64, f64)> {
+        let (read, connector) = match link.kind {
+            Kind::Real => (self.real[source], self.connector_real[link.slot]),
+            Kind::Int => (
+                self.int[source].into(),
+                self.connector_int[link.slot].into(),
+            ),
+            Kind::Bool => (
+                self.bool[source].into(),
+                self.connector_bool[link.slot].into(),
+            ),
+        };
+        (read.to_bits() != connector.to_bits()).then_some((read, connector))
     }
 
     pub(super) fn record(&mut self, plan: &Plan, t: f64) {
