@@ -130,9 +130,9 @@ fn main() {
          reads of each FMU where the loop reads it (these FMUs compute their outputs when they are \
          read: the controller its law, once per step, as in the loop); init: instantiation and \
          initialization of both; loop = run - init; master+% = loop / (plant + control) - 1; \
-         own+% = loop / (plant + control + reads) - 1, the master's own work. The FMUs alone \
-         include their replay's own work (loading the captured inputs and setting them), so \
-         against the FMUs' own code the master's share is larger: docs/benchmarks.md splits the \
-         instructions"
+         own+% = loop / (plant + control + reads) - 1, the master's own work. The inputs the FMUs \
+         alone replay are gathered into a row per step before the clock starts: their loop is \
+         the fmi2Set and fmi2DoStep calls (through cosim's wrappers of them), and nothing of the \
+         replay's own bookkeeping"
     );
 }

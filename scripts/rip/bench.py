@@ -153,11 +153,11 @@ def main(argv=None):
     print(f"  >= 100x the scipy loop:                  {scipy / native:7.0f}x  {verdict(scipy / native >= 100)}"
           f"  ({scipy / m['loop']:.0f}x with the Result of every output)")
     print(f"scipy loop against the FMUs: max |x difference| {gap:.2e} (rad, rad/s)")
-    print("note: the FMUs alone include their replay's own work (loading the captured inputs and setting them), "
-          "so against the FMUs' own code the master's share is larger: docs/benchmarks.md splits the instructions")
+    print("note: the inputs the FMUs alone replay are gathered into a row per step before the clock starts: "
+          "their loop is the fmi2Set and fmi2DoStep calls, nothing of the replay's own bookkeeping")
     if own < 0:
-        print(f"warning: the master's own work came out at {100 * own:.0f} %, less than nothing: the replay's own "
-              "work and this machine's timing noise are larger than it in this run")
+        print(f"warning: the master's own work came out at {100 * own:.0f} %, less than nothing: this machine's "
+              "timing noise is larger than it in this run")
 
 
 if __name__ == "__main__":

@@ -5,7 +5,7 @@
 callgrind (valgrind) counts the instructions of the loop coupled (cosim's System::run) and of
 the FMUs alone (System::fmus_alone: each FMU stepped through the same points with its inputs
 replayed, fmi2Set + fmi2DoStep, nothing read; the coupled run it makes first to capture those
-inputs is left out), less the same runs of one step (instantiation and initialization, as
+inputs, and their gathering into a row of sets per step, are left out), less the same runs of one step (instantiation and initialization, as
 cargo bench -p cosim takes its loop), on the paper's SSP
 (dist/RotaryInvertedPendulumLoop.ssp, discrete LQR Q3, 1 ms steps, recording the states and
 u), in each ordering. An instruction count does not change with the machine's load, which the
@@ -50,12 +50,19 @@ def collected(mode, runs, ordering, stop_time, *functions):
     return int(found.group(1))
 
 
+# What the count of the FMUs alone leaves out, toggled at these functions of cosim: the coupled
+# run that captures their inputs, and the gathering of those inputs into rows.
+REPLAY_WORK = {"*run_capturing*": "the coupled run that captures their inputs",
+               "*Replay*new*": "the gathering of their inputs into rows"}
+
+
 def check_toggles():
-    """The count of the FMUs alone leaves out the coupled run that captures their inputs by
-    toggling at cosim's run_capturing: refused if callgrind never enters it (inlined)."""
-    if collected("alone", 1, "gauss-seidel", STEP, "*run_capturing*") == 0:
-        raise RuntimeError("callgrind saw no call of cosim's run_capturing (inlined?): the FMUs alone cannot be "
-                           "told from the coupled run that captures their inputs")
+    """Refused if callgrind never enters one of REPLAY_WORK (inlined): the FMUs alone could then
+    not be told from it."""
+    for function, what in REPLAY_WORK.items():
+        if collected("alone", 1, "gauss-seidel", STEP, function) == 0:
+            raise RuntimeError(f"callgrind saw no call of cosim's {function.strip('*')} (inlined?): the FMUs "
+                               f"alone cannot be told from {what}")
 
 
 def measure(runs, ordering, stop_time):
@@ -68,7 +75,7 @@ def measure(runs, ordering, stop_time):
         return (collected(mode, runs, ordering, stop_time, *functions)
                 - collected(mode, runs, ordering, STEP, *functions)) / steps
 
-    return loop("coupled", "*coupled_runs*"), loop("alone", "*alone_runs*", "*run_capturing*")
+    return loop("coupled", "*coupled_runs*"), loop("alone", "*alone_runs*", *REPLAY_WORK)
 
 
 def main(argv=None):

@@ -3,10 +3,10 @@
 use super::System;
 use super::connections::{Typed, coupling};
 use super::orderings::drive;
-use super::plan::{Action, Plan};
+use super::plan::{Action, Plan, Push};
 use super::results::{Failure, Run};
-use super::settings::{Ordering, RunSettings};
-use super::state::{Inputs, State};
+use super::settings::{Drive, Ordering, RunSettings};
+use super::state::{Inputs, Rows, State};
 use crate::Error;
 use crate::fmu::Instance;
 
@@ -30,8 +30,9 @@ impl System {
     /// What the FMUs cost on their own, without a master: the coupled run,
     /// then each FMU instantiated and initialized again and stepped alone
     /// through the same communication points, its connected inputs set before
-    /// each step to the values the coupled run gave it (one fmi2Set call per
-    /// type, then fmi2DoStep; nothing read). Each component's time covers
+    /// each step to the values the coupled run gave it (gathered into a row
+    /// per step before the clock starts; then one fmi2Set call per type and
+    /// fmi2DoStep a step, nothing read). Each component's time covers
     /// that loop only (its instantiation and initialization are timed apart);
     /// its recorded variables are read once at the end, and equal the coupled
     /// run's last row bit for bit (the FMU did the same work).
@@ -102,6 +103,10 @@ impl System {
                 (l, source)
             })
             .collect();
+        let times = step_times(settings, n_steps);
+        // Every set gathered before the clock starts: the loop holds the
+        // FMU's calls and nothing of the replay's own bookkeeping.
+        let replay = Replay::new(plan, c, inputs, &times, settings.step);
         // The first link whose value read differs from the coupled run's: (link, read, coupled, t).
         let mut differs = None;
         let _ = crate::log::take();
@@ -109,35 +114,35 @@ impl System {
         let mut instance = self.start(c, settings, parameters)?;
         let init_seconds = crate::cpu_time() - instantiated;
         let mut state = State::new(plan, &self.links, 0);
-        let (t0, h) = (settings.start_time, settings.step);
-        let mut t = t0;
+        let h = settings.step;
         let started = crate::cpu_time();
-        for k in 0..n_steps {
-            state.load_connectors(inputs, k);
+        for (k, &t) in times[..n_steps].iter().enumerate() {
             let read_before = if read && gauss_seidel {
-                read_point(plan, &point, &mut state, &mut instance, t, h)?;
+                for &action in &point {
+                    match action {
+                        Action::Push(_) => replay.push(k, &mut instance)?,
+                        Action::Drive(_) => replay.drive(k, &mut instance)?,
+                        Action::Fetch(f) => state.fetch(&plan.fetches[f], &mut instance)?,
+                    }
+                }
                 true
             } else {
-                state.push(&plan.pushes[c], &mut instance)?;
-                drive(plan, c, &mut instance, t, h)?;
+                replay.push(k, &mut instance)?;
+                replay.drive(k, &mut instance)?;
                 // Jacobi: step k starts with what the reads after step k - 1 gave.
                 read && k > 0
             };
             if read_before && differs.is_none() {
                 differs = outgoing.iter().find_map(|&(l, source)| {
-                    let (read, coupled) = state.differs(&self.links[l], source)?;
-                    Some((l, read, coupled, t))
+                    let link = &self.links[l];
+                    let (read, coupled) = (state.value((link.kind, source)), inputs.value(link, k));
+                    (read.to_bits() != coupled.to_bits()).then_some((l, read, coupled, t))
                 });
             }
             instance.do_step(t, h)?;
             if read && !gauss_seidel {
                 state.fetch(&plan.final_fetch[c], &mut instance)?;
             }
-            // the coupled run's clock: t0 + k h, or accumulated
-            t = match settings.ordering {
-                Ordering::GaussSeidel => t0 + (k + 1) as f64 * h,
-                Ordering::Jacobi | Ordering::JacobiIvp => t + h,
-            };
         }
         let seconds = crate::cpu_time() - started;
         if let Some((l, alone, coupled, at)) = differs {
@@ -157,7 +162,7 @@ impl System {
             // Gauss-Seidel records the last point with its inputs set.
             state.load_connectors(inputs, n_steps);
             state.push(&plan.pushes[c], &mut instance)?;
-            drive(plan, c, &mut instance, t, h)?;
+            drive(plan, c, &mut instance, times[n_steps], h)?;
         }
         state.fetch(&plan.final_fetch[c], &mut instance)?;
         let last = (0..plan.columns.len())
@@ -175,24 +180,80 @@ impl System {
     }
 }
 
-/// One FMU's part `point` of a Gauss-Seidel point at t, in the point's
-/// order: its inputs set from the connector values, its step inputs, its reads.
-fn read_point(
-    plan: &Plan,
-    point: &[Action],
-    state: &mut State,
-    instance: &mut Instance,
-    t: f64,
-    h: f64,
-) -> Result<(), Error> {
-    for &action in point {
-        match action {
-            Action::Push(c) => state.push(&plan.pushes[c], instance)?,
-            Action::Drive(c) => drive(plan, c, instance, t, h)?,
-            Action::Fetch(f) => state.fetch(&plan.fetches[f], instance)?,
+/// The time of each communication point of a run, the coupled run's clock:
+/// t0 + k h in Gauss-Seidel, accumulated in Jacobi; `n_steps + 1` of them.
+fn step_times(settings: &RunSettings, n_steps: usize) -> Vec<f64> {
+    let (t0, h) = (settings.start_time, settings.step);
+    let mut times = Vec::with_capacity(n_steps + 1);
+    let mut t = t0;
+    for k in 0..=n_steps {
+        times.push(t);
+        t = match settings.ordering {
+            Ordering::GaussSeidel => t0 + (k + 1) as f64 * h,
+            Ordering::Jacobi | Ordering::JacobiIvp => t + h,
+        };
+    }
+    times
+}
+
+/// One FMU's sets at each step of a replay, gathered from a capturing run's
+/// connector values before the replay is timed: a step of it is then one
+/// fmi2Set call per type from a row, its step inputs, and fmi2DoStep.
+struct Replay<'a> {
+    push: &'a Push,
+    rows: Rows,
+    /// The value reference of each of its step inputs, and their values, a row per step.
+    drives: Vec<u32>,
+    drive_values: Vec<f64>,
+}
+
+impl<'a> Replay<'a> {
+    // Never inlined: an instruction counter (rip.instruction_bench) leaves it
+    // out by name, as it leaves out the capturing run.
+    #[inline(never)]
+    fn new(plan: &'a Plan, c: usize, inputs: &Inputs, times: &[f64], h: f64) -> Replay<'a> {
+        let push = &plan.pushes[c];
+        let n_steps = times.len() - 1;
+        let drives: Vec<&Drive> = plan.drives.iter().filter(|d| d.comp == c).collect();
+        Replay {
+            push,
+            rows: inputs.rows(&push.from, n_steps),
+            drives: drives.iter().map(|d| d.vr).collect(),
+            drive_values: times[..n_steps]
+                .iter()
+                .flat_map(|&t| drives.iter().map(move |d| d.input.value_at(t, h)))
+                .collect(),
         }
     }
-    Ok(())
+
+    /// Its connected inputs as they were at step `k`.
+    fn push(&self, k: usize, instance: &mut Instance) -> Result<(), Error> {
+        let vrs = &self.push.vrs;
+        if !vrs.real.is_empty() {
+            instance.set_real(&vrs.real, row(&self.rows.real, vrs.real.len(), k))?;
+        }
+        if !vrs.int.is_empty() {
+            instance.set_integer(&vrs.int, row(&self.rows.int, vrs.int.len(), k))?;
+        }
+        if !vrs.bool.is_empty() {
+            instance.set_boolean(&vrs.bool, row(&self.rows.bool, vrs.bool.len(), k))?;
+        }
+        Ok(())
+    }
+
+    /// Its step inputs at step `k`.
+    fn drive(&self, k: usize, instance: &mut Instance) -> Result<(), Error> {
+        let values = row(&self.drive_values, self.drives.len(), k);
+        for (vr, value) in self.drives.iter().zip(values) {
+            instance.set_real(std::slice::from_ref(vr), std::slice::from_ref(value))?;
+        }
+        Ok(())
+    }
+}
+
+/// Row `k` of a row-major table `width` wide.
+fn row<T>(values: &[T], width: usize, k: usize) -> &[T] {
+    &values[k * width..(k + 1) * width]
 }
 
 #[cfg(test)]

@@ -9,7 +9,7 @@ use crate::model_description::Causality;
 use super::System;
 use super::connections::{Link, coupling};
 use super::settings::{Drive, Ordering, RunSettings};
-use super::state::{Kind, PerKind, kind_of};
+use super::state::{Gather, Kind, PerKind, kind_of};
 
 /// Values read from one FMU in one call per type, into contiguous slots.
 #[derive(Debug, Default)]
@@ -26,7 +26,7 @@ pub(super) struct Push {
     pub(super) vrs: PerKind<Vec<u32>>,
     /// The slot each input's value is gathered from: its connector value's,
     /// or (a Gauss-Seidel point) its source value's among the values read.
-    pub(super) from: PerKind<Vec<usize>>,
+    pub(super) from: PerKind<Gather>,
 }
 
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -59,7 +59,7 @@ pub(super) struct Plan {
     pub(super) record: Vec<(Kind, usize)>,
     /// The slots of `record` when every column is a Real (the usual case: a
     /// row is then a gather of Reals).
-    pub(super) record_reals: Option<Vec<usize>>,
+    pub(super) record_reals: Option<Gather>,
     /// Per recorded column: (kind, slot in `final_fetch`), and its component.
     pub(super) record_final: Vec<(Kind, usize)>,
     pub(super) record_component: Vec<usize>,
@@ -193,7 +193,8 @@ impl System {
             record_reals: record
                 .iter()
                 .map(|&(kind, slot)| (kind == Kind::Real).then_some(slot))
-                .collect(),
+                .collect::<Option<_>>()
+                .map(Gather::new),
             record,
             record_final,
             record_component: record_order.iter().map(|&(c, _)| c).collect(),
@@ -379,16 +380,25 @@ impl System {
     fn pushes(&self, from: impl Fn(usize, &Link) -> usize) -> Vec<Push> {
         (0..self.components.len())
             .map(|c| {
-                let mut p = Push::default();
+                let mut vrs = PerKind::<Vec<u32>>::default();
+                let mut slots = PerKind::<Vec<usize>>::default();
                 for (l, link) in self.links.iter().enumerate().filter(|(_, l)| l.dst == c) {
                     let k = link.kind;
-                    p.vrs[k].push(
+                    vrs[k].push(
                         self.components[c].fmu.model_description.variables[link.dst_var]
                             .value_reference,
                     );
-                    p.from[k].push(from(l, link));
+                    slots[k].push(from(l, link));
                 }
-                p
+                let PerKind { real, int, bool } = slots;
+                Push {
+                    vrs,
+                    from: PerKind {
+                        real: Gather::new(real),
+                        int: Gather::new(int),
+                        bool: Gather::new(bool),
+                    },
+                }
             })
             .collect()
     }

@@ -1,7 +1,7 @@
 //! The values of a run in buffers allocated before the first step: a step
 //! allocates nothing.
 
-use std::ops::{Index, IndexMut};
+use std::ops::{Index, IndexMut, Range};
 
 use crate::Error;
 use crate::fmu::Instance;
@@ -49,6 +49,61 @@ impl<T> IndexMut<Kind> for PerKind<T> {
     }
 }
 
+/// Slots of a buffer that one set or one recorded row takes its values
+/// from: consecutive ones (the usual case, as the reads lay them out) are a
+/// slice of the buffer as it is, others are gathered.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub(super) enum Gather {
+    Run(Range<usize>),
+    Each(Vec<usize>),
+}
+
+impl Default for Gather {
+    fn default() -> Gather {
+        Gather::Each(Vec::new())
+    }
+}
+
+impl Gather {
+    pub(super) fn new(slots: Vec<usize>) -> Gather {
+        match slots.first() {
+            Some(&first) if slots.windows(2).all(|w| w[1] == w[0] + 1) => {
+                Gather::Run(first..first + slots.len())
+            }
+            _ => Gather::Each(slots),
+        }
+    }
+
+    /// The slots, in order.
+    pub(super) fn slots(&self) -> impl Iterator<Item = usize> + '_ {
+        let (run, each) = match self {
+            Gather::Run(run) => (run.clone(), &[][..]),
+            Gather::Each(each) => (0..0, &each[..]),
+        };
+        run.chain(each.iter().copied())
+    }
+
+    /// Their values in `values`: a slice of it, or gathered in `scratch`.
+    fn of<'a, T: Copy>(&self, values: &'a [T], scratch: &'a mut Vec<T>) -> &'a [T] {
+        match self {
+            Gather::Run(run) => &values[run.clone()],
+            Gather::Each(slots) => {
+                scratch.clear();
+                scratch.extend(slots.iter().map(|&s| values[s]));
+                scratch
+            }
+        }
+    }
+
+    /// Their values in `values` appended to `to`.
+    fn append_to<T: Copy>(&self, to: &mut Vec<T>, values: &[T]) {
+        match self {
+            Gather::Run(run) => to.extend_from_slice(&values[run.clone()]),
+            Gather::Each(slots) => to.extend(slots.iter().map(|&s| values[s])),
+        }
+    }
+}
+
 pub(super) fn kind_of(t: VarType) -> Option<Kind> {
     match t {
         VarType::Real => Some(Kind::Real),
@@ -63,6 +118,43 @@ pub(super) fn kind_of(t: VarType) -> Option<Kind> {
 #[derive(Clone, Debug, Default)]
 pub(crate) struct Inputs {
     pub(super) rows: usize,
+    pub(super) real: Vec<f64>,
+    pub(super) int: Vec<i32>,
+    pub(super) bool: Vec<i32>,
+}
+
+impl Inputs {
+    /// The values of the connector `slots` (per kind) for each of the first
+    /// `n` steps, row-major: a replay's sets, gathered before it is timed.
+    pub(super) fn rows(&self, slots: &PerKind<Gather>, n: usize) -> Rows {
+        fn gather<T: Copy>(values: &[T], rows: usize, slots: &Gather, n: usize) -> Vec<T> {
+            let width = values.len().checked_div(rows).unwrap_or(0);
+            (0..n)
+                .flat_map(|k| slots.slots().map(move |s| values[k * width + s]))
+                .collect()
+        }
+        Rows {
+            real: gather(&self.real, self.rows, &slots.real, n),
+            int: gather(&self.int, self.rows, &slots.int, n),
+            bool: gather(&self.bool, self.rows, &slots.bool, n),
+        }
+    }
+
+    /// The connector value of `link` that step `k` started with, as recorded (f64).
+    pub(super) fn value(&self, link: &Link, k: usize) -> f64 {
+        fn at<T: Copy + Into<f64>>(values: &[T], rows: usize, k: usize, slot: usize) -> f64 {
+            values[k * (values.len() / rows) + slot].into()
+        }
+        match link.kind {
+            Kind::Real => at(&self.real, self.rows, k, link.slot),
+            Kind::Int => at(&self.int, self.rows, k, link.slot),
+            Kind::Bool => at(&self.bool, self.rows, k, link.slot),
+        }
+    }
+}
+
+/// One FMU's connected inputs, a row per step ([`Inputs::rows`]).
+pub(super) struct Rows {
     pub(super) real: Vec<f64>,
     pub(super) int: Vec<i32>,
     pub(super) bool: Vec<i32>,
@@ -203,23 +295,6 @@ impl State {
         }
     }
 
-    /// The read value in `source` and the connector value of `link`, as
-    /// recorded (f64), if they differ (Reals bit for bit).
-    pub(super) fn differs(&self, link: &Link, source: usize) -> Option<(f64, f64)> {
-        let (read, connector) = match link.kind {
-            Kind::Real => (self.real[source], self.connector_real[link.slot]),
-            Kind::Int => (
-                self.int[source].into(),
-                self.connector_int[link.slot].into(),
-            ),
-            Kind::Bool => (
-                self.bool[source].into(),
-                self.connector_bool[link.slot].into(),
-            ),
-        };
-        (read.to_bits() != connector.to_bits()).then_some((read, connector))
-    }
-
     pub(super) fn record(&mut self, plan: &Plan, t: f64) {
         let State {
             real,
@@ -230,7 +305,7 @@ impl State {
         } = self;
         recording.time.push(t);
         match &plan.record_reals {
-            Some(slots) => recording.values.extend(slots.iter().map(|&s| real[s])),
+            Some(slots) => slots.append_to(&mut recording.values, real),
             None => {
                 let row = plan.record.iter().map(|&c| recorded(real, int, bool, c));
                 recording.values.extend(row);
@@ -249,18 +324,46 @@ fn recorded(real: &[f64], int: &[i32], bool: &[i32], (kind, slot): (Kind, usize)
 }
 
 /// Sets the variables `vrs` of one kind (none: no call) to the `values` of
-/// `slots`, gathered in `scratch`.
+/// `slots` (gathered in `scratch` unless they are consecutive).
 fn push<T: Copy>(
     scratch: &mut Vec<T>,
     values: &[T],
-    slots: &[usize],
+    slots: &Gather,
     vrs: &[u32],
     set: impl FnOnce(&[u32], &[T]) -> Result<(), Error>,
 ) -> Result<(), Error> {
     if vrs.is_empty() {
         return Ok(());
     }
-    scratch.clear();
-    scratch.extend(slots.iter().map(|&s| values[s]));
-    set(vrs, scratch)
+    set(vrs, slots.of(values, scratch))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::Gather;
+
+    /// Consecutive slots are a slice of the buffer, any others a gather:
+    /// either way a set or a row takes the values of its slots, in order.
+    #[test]
+    fn a_gather_takes_the_values_of_its_slots_in_order() {
+        let values = [10.0, 11.0, 12.0, 13.0, 14.0];
+        let cases: [(&[usize], bool); 5] = [
+            (&[1, 2, 3], true),
+            (&[4], true),
+            (&[3, 1], false),
+            (&[0, 2], false),
+            (&[], false),
+        ];
+        for (slots, run) in cases {
+            let gather = Gather::new(slots.to_vec());
+            assert_eq!(matches!(gather, Gather::Run(_)), run, "{slots:?}");
+            let expected: Vec<f64> = slots.iter().map(|&s| values[s]).collect();
+            assert_eq!(gather.slots().collect::<Vec<_>>(), slots);
+            let mut scratch = Vec::new();
+            assert_eq!(gather.of(&values, &mut scratch), expected);
+            let mut row = vec![0.5];
+            gather.append_to(&mut row, &values);
+            assert_eq!(row[1..], expected);
+        }
+    }
 }
