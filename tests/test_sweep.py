@@ -198,8 +198,8 @@ def test_the_sweep_benchmark_measures_its_bound_before_and_after_and_says_if_it_
     out = capsys.readouterr().out
     assert "4 runs of 0.3 s" in out and "4 ok" in out, out
     before, after = (f"{1e3 * a:.2f}" for a in alone)
-    assert (f"the FMUs alone (instantiated, initialized and stepped): {before} ms of CPU per run before the "
-            f"sweep and {after} after") in out, out
+    assert (f"the FMUs alone (instantiated, initialized and stepped, on the {rs.cores()} cores at once): {before} "
+            f"ms of CPU per run before the sweep and {after} after") in out, out
     bound = sum(alone) / 2 * 4 / rs.cores()  # the mean of the two, for 4 runs on these cores
     assert f"so {bound:.1f} s on {rs.cores()} cores: the sweep runs at" in out, out
     if warned is None:
@@ -222,6 +222,29 @@ def test_the_bound_counts_each_fmus_initialization_as_well_as_its_steps(monkeypa
 
     monkeypatch.setattr(rip.native.Loop, "cached", classmethod(lambda cls: Loop()))
     assert rs.fmus_alone_per_run(rs.benchmark_points(3, 0.1)) == 3.75
+
+
+def test_the_bound_steps_the_fmus_alone_on_every_core_at_once(monkeypatch):
+    """The sweep keeps every core busy, so its bound is measured with every core busy too: the
+    samples run on one thread per core at once (each waits here until the others have started,
+    which would never happen one after the other)."""
+    import threading
+
+    import rip.native
+
+    monkeypatch.setattr(rs, "cores", lambda: 3)
+    started = threading.Barrier(3, timeout=30)
+
+    class System:
+        def fmus_alone(self, stop_time, step, parameters, record):
+            started.wait()
+            return [("plant", 2.0, 0.5), ("controller", 1.0, 0.25)]
+
+    class Loop:
+        system = System()
+
+    monkeypatch.setattr(rip.native.Loop, "cached", classmethod(lambda cls: Loop()))
+    assert rs.fmus_alone_per_run(rs.benchmark_points(6, 0.1), sample=6) == 3.75
 
 
 def test_a_scheduler_that_does_not_answer_is_an_error_naming_it(tmp_path, capsys):

@@ -302,24 +302,31 @@ def benchmark(n_runs, engine=None, scheduler=None, n_workers=DEFAULT_WORKERS, st
     return seconds, table
 
 
-def fmus_alone_per_run(points, sample=40):
+def fmus_alone_per_run(points, sample=40, threads=None):
     """CPU seconds per run of the FMUs alone (each instantiated and initialized, then stepped
     through the run with its inputs replayed, nothing read: the floor of any master), the mean
-    over `sample` of the points."""
+    over `sample` of the points, measured on `threads` threads at once (None: one per core), so
+    that every core is as busy as in the sweep: on a machine whose cores slow each other down
+    (shared caches, a host's other guests), one core alone would set a bound the sweep's cores
+    cannot reach."""
+    from concurrent.futures import ThreadPoolExecutor
+
     from .native import Loop, _parameters
     from .master import scenario
 
     loop = Loop.cached()
     chosen = points[:: max(1, len(points) // sample)][:sample]
-    total = 0.0
-    for point in chosen:
+
+    def seconds(point):  # the native call lets go of the GIL: the threads step at once
         kw = simulate_kwargs(point)
         stop_time, step = kw.pop("stop_time", 10.0), kw.pop("step", 1e-3)
         kw.pop("ordering", None)
         parameters = _parameters(*scenario(**kw))
         alone = loop.system.fmus_alone(stop_time, step, parameters=parameters, record=list(metrics.NEEDS))
-        total += sum(steps + init for _, steps, init in alone)
-    return total / len(chosen)
+        return sum(steps + init for _, steps, init in alone)
+
+    with ThreadPoolExecutor(max_workers=threads or cores()) as pool:
+        return sum(pool.map(seconds, chosen)) / len(chosen)
 
 
 def main(argv=None):
@@ -349,6 +356,7 @@ def main(argv=None):
     # a machine whose speed changes meanwhile shows it as the difference of the two.
     engine = args.engine or default_engine()
     bounded = engine == "native" and not args.scheduler
+    n = cores()
     points = benchmark_points(args.runs, args.stop_time)
     before = fmus_alone_per_run(points) if bounded else None
     try:
@@ -364,9 +372,9 @@ def main(argv=None):
     if bounded:
         after = fmus_alone_per_run(points)
         alone = (before + after) / 2
-        n = cores()
         bound = alone * args.runs / n
-        print(f"the FMUs alone (instantiated, initialized and stepped): {1e3 * before:.2f} ms of CPU per run "
+        print(f"the FMUs alone (instantiated, initialized and stepped, on the {n} cores at once): "
+              f"{1e3 * before:.2f} ms of CPU per run "
               f"before the sweep and {1e3 * after:.2f} after (means of a sample of the same runs), so {bound:.1f} s on {n} cores: the sweep runs at "
               f"{100 * bound / seconds:.0f} % of that bound (target >= 75 %; >= 10^4 runs in <= 60 s)")
         change = after / before - 1
