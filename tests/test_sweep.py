@@ -208,6 +208,23 @@ def test_the_sweep_benchmark_measures_its_bound_before_and_after_and_says_if_it_
         assert f"warning: the FMUs alone ran {warned} after the sweep than before it" in out, out
 
 
+def test_a_sweep_in_rounds_bounds_each_round_by_the_measurements_around_it(monkeypatch, capsys):
+    """In rounds (here 2 of 2 runs), the bound is measured before the first round and after each,
+    each round bounded by the mean of the two around it, so that it follows a machine whose speed
+    moves during the sweep; a move between two measurements is said."""
+    measured = iter((2.0, 2.0, 3.0))
+    monkeypatch.setattr(rs, "fmus_alone_per_run", lambda points: next(measured))
+    monkeypatch.setattr(rs, "ROUND_RUNS", 2)
+    assert rs.main(["--runs", "4", "--stop-time", "0.3", "--engine", "native"]) == 0
+    out = capsys.readouterr().out
+    assert "4 runs of 0.3 s" in out and "in 2 rounds of up to 2 runs" in out and "4 ok" in out, out
+    assert ("2000.00 to 3000.00 ms of CPU per run, measured before the first round and after each" in out), out
+    bound = (2.0 * 2 + 2.5 * 2) / rs.cores()  # round 1 between 2.0 and 2.0, round 2 between 2.0 and 3.0
+    assert f"so {bound:.1f} s on {rs.cores()} cores: the sweep runs at" in out, out
+    assert "warning: the FMUs alone ran 50 % slower after one round than before it" in out, out
+    assert next(measured, None) is None  # three measurements, no more
+
+
 def test_the_bound_counts_each_fmus_initialization_as_well_as_its_steps(monkeypatch):
     """Every run instantiates and initializes its FMUs whatever the master, so the FMUs-alone
     time per run the bound is made of is their steps plus that, for each FMU."""
@@ -270,6 +287,19 @@ def test_sweep_on_an_existing_cluster_by_its_address(swept):
         assert cluster.scheduler.status.name == "running"
     for col in ("K1", "effort", "theta2_peak", "theta2_settling_time"):
         np.testing.assert_array_equal(table[col], swept[col][:2])  # nan equals nan here
+
+
+def test_the_local_clusters_workers_do_not_sample_their_stacks():
+    """A task is one native call, which Dask's profiler cannot see into: the LocalCluster's
+    workers run without it (it took CPU from the runs), while the rest of this process keeps
+    Dask's own setting."""
+    import dask
+    from dask.distributed import Client
+
+    with rs.local_cluster(n_workers=2) as cluster, Client(cluster) as client:
+        profiling = client.run(lambda: dask.config.get("distributed.worker.profile.enabled"))
+    assert len(profiling) == 2 and not any(profiling.values()), profiling
+    assert dask.config.get("distributed.worker.profile.enabled")
 
 
 def test_lqr_q3_has_the_least_q3_cost_of_the_energy_designs():

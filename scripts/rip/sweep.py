@@ -167,11 +167,15 @@ def cores():
 
 
 def local_cluster(n_workers=DEFAULT_WORKERS):
-    """A LocalCluster of single-threaded worker processes (the FMUs' runs are CPU bound)."""
+    """A LocalCluster of single-threaded worker processes (the FMUs' runs are CPU bound) that do not
+    sample their threads' stacks: a task is one native call, of which Dask's profiler would see
+    nothing, and its sampling every 10 ms took 2 to 7 % of the workers' CPU time in a sweep."""
+    import dask
     from dask.distributed import LocalCluster
 
-    return LocalCluster(n_workers=n_workers, threads_per_worker=1, processes=True,
-                        dashboard_address=":0")  # any free port: several clusters may run at once
+    with dask.config.set({"distributed.worker.profile.enabled": False}):  # the workers take it from here
+        return LocalCluster(n_workers=n_workers, threads_per_worker=1, processes=True,
+                            dashboard_address=":0")  # any free port: several clusters may run at once
 
 
 @contextmanager
@@ -288,18 +292,37 @@ def benchmark_points(n_runs, stop_time=10.0):
     return [{"design": "dlqr", "stop_time": stop_time, "plant.m2": m} for m in masses]
 
 
-def benchmark(n_runs, engine=None, scheduler=None, n_workers=DEFAULT_WORKERS, stop_time=10.0, threads=None):
-    """Wall time of n_runs of benchmark_points through sweep(); returns (seconds, table)."""
+# The sweep benchmark runs in rounds of at most this many runs, its bound measured between them:
+# this machine's speed moves by tens of percent within a minute, and a bound measured only before
+# and after a 30 s sweep follows it less closely.
+ROUND_RUNS = 2000
+
+
+def benchmark(n_runs, engine=None, scheduler=None, n_workers=DEFAULT_WORKERS, stop_time=10.0, threads=None,
+              measure=None):
+    """n_runs of benchmark_points through sweep() on one client, in rounds of at most ROUND_RUNS;
+    returns (the wall time of each round, the table, the measurements). `measure(points)`, when
+    given, is called before the first round and after each round, outside the timed sweeps."""
     import time
 
-    points = benchmark_points(n_runs, stop_time)
+    import pandas as pd
+
+    rounds = batches(benchmark_points(n_runs, stop_time), ROUND_RUNS)
     if threads is None and scheduler is None:
         threads = max(1, cores() // n_workers)
+    seconds, tables, measured = [], [], []
     with dask_client(scheduler, n_workers) as client:
-        start = time.perf_counter()
-        table = sweep(points, engine=engine, client=client, threads=threads)
-        seconds = time.perf_counter() - start
-    return seconds, table
+        if measure is not None:
+            measured.append(measure(rounds[0]))
+        for points in rounds:
+            start = time.perf_counter()
+            tables.append(sweep(points, engine=engine, client=client, threads=threads))
+            seconds.append(time.perf_counter() - start)
+            if measure is not None:
+                measured.append(measure(points))
+    table = pd.concat(tables, ignore_index=True)
+    table["run"] = np.arange(len(table))
+    return seconds, table, measured
 
 
 def fmus_alone_per_run(points, sample=40, threads=None):
@@ -352,38 +375,49 @@ def main(argv=None):
     if args.scheduler and any(a.split("=", 1)[0] == "--workers" for a in argv):
         p.error("--workers sizes the LocalCluster made here; with --scheduler its own workers run")
     threads = args.threads or (1 if args.scheduler else max(1, cores() // args.workers))
-    # The bound is measured here, on this machine's cores, just before and just after the sweep:
-    # a machine whose speed changes meanwhile shows it as the difference of the two.
+    # The bound is measured here, on this machine's cores, before the first round and after each:
+    # a machine whose speed changes meanwhile shows it as the difference of two measurements.
     engine = args.engine or default_engine()
     bounded = engine == "native" and not args.scheduler
     n = cores()
-    points = benchmark_points(args.runs, args.stop_time)
-    before = fmus_alone_per_run(points) if bounded else None
     try:
-        seconds, table = benchmark(args.runs, engine, args.scheduler, args.workers, args.stop_time, threads)
+        seconds, table, measured = benchmark(args.runs, engine, args.scheduler, args.workers, args.stop_time,
+                                             threads, measure=fmus_alone_per_run if bounded else None)
     except ConnectionError as e:
         print(f"error: {e}", file=sys.stderr)
         return 1
     ok = int((table["status"] == "ok").sum())
     engine = table["engine"].iloc[0]  # the engine the runs report
     where = args.scheduler or f"a LocalCluster of {args.workers} workers x {threads} threads"
+    sizes = [len(r) for r in batches(range(args.runs), ROUND_RUNS)]
+    rounds = f" in {len(sizes)} rounds of up to {ROUND_RUNS} runs" if len(sizes) > 1 else ""
+    total = sum(seconds)
     print(f"{args.runs} runs of {args.stop_time:g} s (LQR Q3, 1 ms steps, {engine} engine, metrics included) on "
-          f"{where}: {seconds:.1f} s wall time, {1e3 * seconds / args.runs:.2f} ms per run, {ok} ok")
+          f"{where}{rounds}: {total:.1f} s wall time, {1e3 * total / args.runs:.2f} ms per run, {ok} ok")
     if bounded:
-        after = fmus_alone_per_run(points)
-        alone = (before + after) / 2
-        bound = alone * args.runs / n
-        print(f"the FMUs alone (instantiated, initialized and stepped, on the {n} cores at once): "
-              f"{1e3 * before:.2f} ms of CPU per run "
-              f"before the sweep and {1e3 * after:.2f} after (means of a sample of the same runs), so {bound:.1f} s on {n} cores: the sweep runs at "
-              f"{100 * bound / seconds:.0f} % of that bound (target >= 75 %; >= 10^4 runs in <= 60 s)")
-        change = after / before - 1
+        # each round's bound: the mean of the measurements just before and just after it
+        bounds = [(a + b) / 2 * size / n for a, b, size in zip(measured, measured[1:], sizes)]
+        bound = sum(bounds)
+        if len(sizes) == 1:
+            when = (f"{1e3 * measured[0]:.2f} ms of CPU per run before the sweep and {1e3 * measured[1]:.2f} after "
+                    "(means of a sample of the same runs)")
+        else:
+            when = (f"{1e3 * min(measured):.2f} to {1e3 * max(measured):.2f} ms of CPU per run, measured before the "
+                    "first round and after each (means of a sample of its runs)")
+        share = "" if len(sizes) == 1 else (
+            " (rounds: " + ", ".join(f"{100 * b / t:.0f}" for b, t in zip(bounds, seconds)) + " %)")
+        print(f"the FMUs alone (instantiated, initialized and stepped, on the {n} cores at once): {when}, so "
+              f"{bound:.1f} s on {n} cores: the sweep runs at {100 * bound / total:.0f} % of that bound{share} "
+              "(target >= 75 %; >= 10^4 runs in <= 60 s)")
+        changes = [b / a - 1 for a, b in zip(measured, measured[1:])]
+        change = max(changes, key=abs)
         if abs(change) > 0.1:
-            print(f"warning: the FMUs alone ran {100 * abs(change):.0f} % {'slower' if change > 0 else 'faster'} "
-                  "after the sweep than before it: this machine's speed changed while it was measured, and "
-                  "the percentage is uncertain by as much")
+            moved = f"{100 * abs(change):.0f} % {'slower' if change > 0 else 'faster'}"
+            where_moved = ("after the sweep than before it" if len(sizes) == 1
+                           else "after one round than before it")
+            print(f"warning: the FMUs alone ran {moved} {where_moved}: this machine's speed changed while it was "
+                  "measured, and the percentage is uncertain by as much")
     return 0
-
 
 if __name__ == "__main__":
     raise SystemExit(main())
