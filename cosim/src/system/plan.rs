@@ -24,8 +24,9 @@ pub(super) struct Fetch {
 #[derive(Debug, Default)]
 pub(super) struct Push {
     pub(super) vrs: PerKind<Vec<u32>>,
-    /// The slot each input's value is gathered from: its connector value's,
-    /// or (a Gauss-Seidel point) its source value's among the values read.
+    /// The slots the inputs' values are taken from, in their order: their
+    /// connector values', or (a Gauss-Seidel point) their sources' among the
+    /// values read.
     pub(super) from: PerKind<Gather>,
 }
 
@@ -58,7 +59,7 @@ pub(super) struct Plan {
     /// Per recorded column: (kind, slot) where the ordering reads it.
     pub(super) record: Vec<(Kind, usize)>,
     /// The slots of `record` when every column is a Real (the usual case: a
-    /// row is then a gather of Reals).
+    /// row is then a slice, or a gather, of Reals).
     pub(super) record_reals: Option<Gather>,
     /// Per recorded column: (kind, slot in `final_fetch`), and its component.
     pub(super) record_final: Vec<(Kind, usize)>,
