@@ -1,8 +1,7 @@
 //! What the FMUs cost on their own, without a master: the floor of any master.
 
 use super::System;
-use super::connections::{Typed, coupling};
-use super::orderings::drive;
+use super::connections::{Link, Typed, coupling};
 use super::plan::{Action, Plan, Push};
 use super::results::{Failure, Run};
 use super::settings::{Drive, Ordering, RunSettings};
@@ -103,10 +102,19 @@ impl System {
                 (l, source)
             })
             .collect();
-        let times = step_times(settings, n_steps);
+        let mut clock = settings.clock();
+        let times: Vec<f64> = (0..=n_steps).map(|_| clock.tick()).collect();
         // Every set gathered before the clock starts: the loop holds the
         // FMU's calls and nothing of the replay's own bookkeeping.
-        let replay = Replay::new(plan, c, inputs, &times, settings.step);
+        let replay = Replay::new(
+            plan,
+            c,
+            inputs,
+            &times,
+            settings.step,
+            &self.links,
+            &outgoing,
+        );
         // The first link whose value read differs from the coupled run's: (link, read, coupled, t).
         let mut differs = None;
         let _ = crate::log::take();
@@ -133,11 +141,14 @@ impl System {
                 read && k > 0
             };
             if read_before && differs.is_none() {
-                differs = outgoing.iter().find_map(|&(l, source)| {
-                    let link = &self.links[l];
-                    let (read, coupled) = (state.value((link.kind, source)), inputs.value(link, k));
-                    (read.to_bits() != coupled.to_bits()).then_some((l, read, coupled, t))
-                });
+                let coupled = row(&replay.coupled_reads, outgoing.len(), k);
+                differs = outgoing
+                    .iter()
+                    .zip(coupled)
+                    .find_map(|(&(l, source), &coupled)| {
+                        let read = state.value((self.links[l].kind, source));
+                        (read.to_bits() != coupled.to_bits()).then_some((l, read, coupled, t))
+                    });
             }
             instance.do_step(t, h)?;
             if read && !gauss_seidel {
@@ -160,9 +171,8 @@ impl System {
         }
         if inputs.rows > n_steps {
             // Gauss-Seidel records the last point with its inputs set.
-            state.load_connectors(inputs, n_steps);
-            state.push(&plan.pushes[c], &mut instance)?;
-            drive(plan, c, &mut instance, times[n_steps], h)?;
+            replay.push(n_steps, &mut instance)?;
+            replay.drive(n_steps, &mut instance)?;
         }
         state.fetch(&plan.final_fetch[c], &mut instance)?;
         let last = (0..plan.columns.len())
@@ -180,22 +190,6 @@ impl System {
     }
 }
 
-/// The time of each communication point of a run, the coupled run's clock:
-/// t0 + k h in Gauss-Seidel, accumulated in Jacobi; `n_steps + 1` of them.
-fn step_times(settings: &RunSettings, n_steps: usize) -> Vec<f64> {
-    let (t0, h) = (settings.start_time, settings.step);
-    let mut times = Vec::with_capacity(n_steps + 1);
-    let mut t = t0;
-    for k in 0..=n_steps {
-        times.push(t);
-        t = match settings.ordering {
-            Ordering::GaussSeidel => t0 + (k + 1) as f64 * h,
-            Ordering::Jacobi | Ordering::JacobiIvp => t + h,
-        };
-    }
-    times
-}
-
 /// One FMU's sets at each step of a replay, gathered from a capturing run's
 /// connector values before the replay is timed: a step of it is then one
 /// fmi2Set call per type from a row, its step inputs, and fmi2DoStep.
@@ -205,28 +199,49 @@ struct Replay<'a> {
     /// The value reference of each of its step inputs, and their values, a row per step.
     drives: Vec<u32>,
     drive_values: Vec<f64>,
+    /// What the coupled run read for each of its outgoing links, as recorded
+    /// (f64), a row per step: what the replay's reads must give.
+    coupled_reads: Vec<f64>,
 }
 
 impl<'a> Replay<'a> {
     // Never inlined: an instruction counter (rip.instruction_bench) leaves it
     // out by name, as it leaves out the capturing run.
     #[inline(never)]
-    fn new(plan: &'a Plan, c: usize, inputs: &Inputs, times: &[f64], h: f64) -> Replay<'a> {
+    fn new(
+        plan: &'a Plan,
+        c: usize,
+        inputs: &Inputs,
+        times: &[f64],
+        h: f64,
+        links: &[Link],
+        outgoing: &[(usize, usize)],
+    ) -> Replay<'a> {
         let push = &plan.pushes[c];
-        let n_steps = times.len() - 1;
+        // a row per step, and in Gauss-Seidel one for the last point
+        let rows = inputs.rows;
         let drives: Vec<&Drive> = plan.drives.iter().filter(|d| d.comp == c).collect();
         Replay {
             push,
-            rows: inputs.rows(&push.from, n_steps),
+            rows: inputs.rows(&push.from, rows),
             drives: drives.iter().map(|d| d.vr).collect(),
-            drive_values: times[..n_steps]
+            drive_values: times[..rows]
                 .iter()
                 .flat_map(|&t| drives.iter().map(move |d| d.input.value_at(t, h)))
+                .collect(),
+            coupled_reads: (0..times.len() - 1)
+                .flat_map(|k| {
+                    outgoing
+                        .iter()
+                        .map(move |&(l, _)| inputs.value(&links[l], k))
+                })
                 .collect(),
         }
     }
 
-    /// Its connected inputs as they were at step `k`.
+    /// Its connected inputs as they were at step `k`. Always inlined into
+    /// the timed loop (the tail calls it too): a call would be the replay's own work.
+    #[inline(always)]
     fn push(&self, k: usize, instance: &mut Instance) -> Result<(), Error> {
         let vrs = &self.push.vrs;
         if !vrs.real.is_empty() {
@@ -241,7 +256,8 @@ impl<'a> Replay<'a> {
         Ok(())
     }
 
-    /// Its step inputs at step `k`.
+    /// Its step inputs at step `k` (always inlined, as `push`).
+    #[inline(always)]
     fn drive(&self, k: usize, instance: &mut Instance) -> Result<(), Error> {
         let values = row(&self.drive_values, self.drives.len(), k);
         for (vr, value) in self.drives.iter().zip(values) {

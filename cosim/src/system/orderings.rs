@@ -168,9 +168,10 @@ struct Stepping<'a> {
 
 impl Stepping<'_> {
     fn gauss_seidel(&mut self, settings: &RunSettings, n_steps: usize) -> Result<(), Error> {
-        let (t0, h) = (settings.start_time, settings.step);
+        let h = settings.step;
+        let mut clock = settings.clock();
         for k in 0..=n_steps {
-            let t = t0 + k as f64 * h;
+            let t = clock.tick();
             // Only a capturing run keeps the connector values (the inputs it replays).
             let keep = self.state.inputs.is_some();
             self.propagate(t, h, keep)?;
@@ -194,7 +195,8 @@ impl Stepping<'_> {
         let (plan, links) = (self.plan, self.links);
         let (state, instances) = (&mut *self.state, &mut *self.instances);
         let h = settings.step;
-        let mut t = settings.start_time;
+        let mut clock = settings.clock();
+        let mut t = clock.tick();
         for (fetch, instance) in plan.final_fetch.iter().zip(instances.iter_mut()) {
             state.fetch(fetch, instance)?;
         }
@@ -211,7 +213,7 @@ impl Stepping<'_> {
             for (link, &source) in links.iter().zip(&plan.final_source) {
                 state.connect(link, source);
             }
-            t += h; // accumulated as fmpy's SSP master does
+            t = clock.tick();
             state.record(plan, t);
         }
         Ok(())

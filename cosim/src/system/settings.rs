@@ -141,6 +141,45 @@ impl RunSettings {
     }
 }
 
+/// The communication points t_0, t_1, ... of a run, one per [`Clock::tick`]:
+/// `start + k step` in Gauss-Seidel (as the Python master computes them),
+/// accumulated `t + step` in Jacobi (as fmpy's SSP master does), so that a
+/// run and every replay of it pass the same bits.
+pub(super) struct Clock {
+    start: f64,
+    step: f64,
+    accumulated: bool,
+    k: usize,
+    t: f64,
+}
+
+impl Clock {
+    /// The next communication point (the first: the start time).
+    pub(super) fn tick(&mut self) -> f64 {
+        let now = if self.accumulated {
+            self.t
+        } else {
+            self.start + self.k as f64 * self.step
+        };
+        self.k += 1;
+        self.t = now + self.step;
+        now
+    }
+}
+
+impl RunSettings {
+    /// The clock of a run with these settings.
+    pub(super) fn clock(&self) -> Clock {
+        Clock {
+            start: self.start_time,
+            step: self.step,
+            accumulated: self.ordering != Ordering::GaussSeidel,
+            k: 0,
+            t: self.start_time,
+        }
+    }
+}
+
 /// A [`StepInput`] resolved to its component and value reference.
 #[derive(Clone, Debug)]
 pub(super) struct Drive {

@@ -124,8 +124,8 @@ pub(crate) struct Inputs {
 }
 
 impl Inputs {
-    /// The values of the connector `slots` (per kind) for each of the first
-    /// `n` steps, row-major: a replay's sets, gathered before it is timed.
+    /// The values of the connector `slots` (per kind) in each of the first
+    /// `n` rows, row-major: a replay's sets, gathered before it is timed.
     pub(super) fn rows(&self, slots: &PerKind<Gather>, n: usize) -> Rows {
         fn gather<T: Copy>(values: &[T], rows: usize, slots: &Gather, n: usize) -> Vec<T> {
             let width = values.len().checked_div(rows).unwrap_or(0);
@@ -268,17 +268,6 @@ impl State {
             inputs.int.extend_from_slice(&self.connector_int);
             inputs.bool.extend_from_slice(&self.connector_bool);
         }
-    }
-
-    /// The connector values step `k` of a capturing run started with.
-    pub(super) fn load_connectors(&mut self, inputs: &Inputs, k: usize) {
-        fn row<T: Copy>(to: &mut [T], from: &[T], k: usize) {
-            let n = to.len();
-            to.copy_from_slice(&from[k * n..(k + 1) * n]);
-        }
-        row(&mut self.connector_real, &inputs.real, k);
-        row(&mut self.connector_int, &inputs.int, k);
-        row(&mut self.connector_bool, &inputs.bool, k);
     }
 
     /// A read value as recorded (f64).
