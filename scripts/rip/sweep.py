@@ -301,8 +301,8 @@ ROUND_RUNS = 2000
 def benchmark(n_runs, engine=None, scheduler=None, n_workers=DEFAULT_WORKERS, stop_time=10.0, threads=None,
               measure=None):
     """n_runs of benchmark_points through sweep() on one client, in rounds of at most ROUND_RUNS;
-    returns (the wall time of each round, the table, the measurements). `measure(points)`, when
-    given, is called before the first round and after each round, outside the timed sweeps."""
+    returns ((runs, wall time) of each round, the table, the measurements). `measure(points)`,
+    when given, is called before the first round and after each round, outside the timed sweeps."""
     import time
 
     import pandas as pd
@@ -310,19 +310,19 @@ def benchmark(n_runs, engine=None, scheduler=None, n_workers=DEFAULT_WORKERS, st
     rounds = batches(benchmark_points(n_runs, stop_time), ROUND_RUNS)
     if threads is None and scheduler is None:
         threads = max(1, cores() // n_workers)
-    seconds, tables, measured = [], [], []
+    timed, tables, measured = [], [], []
     with dask_client(scheduler, n_workers) as client:
         if measure is not None:
             measured.append(measure(rounds[0]))
         for points in rounds:
             start = time.perf_counter()
             tables.append(sweep(points, engine=engine, client=client, threads=threads))
-            seconds.append(time.perf_counter() - start)
+            timed.append((len(points), time.perf_counter() - start))
             if measure is not None:
                 measured.append(measure(points))
     table = pd.concat(tables, ignore_index=True)
     table["run"] = np.arange(len(table))
-    return seconds, table, measured
+    return timed, table, measured
 
 
 def fmus_alone_per_run(points, sample=40, threads=None):
@@ -381,7 +381,7 @@ def main(argv=None):
     bounded = engine == "native" and not args.scheduler
     n = cores()
     try:
-        seconds, table, measured = benchmark(args.runs, engine, args.scheduler, args.workers, args.stop_time,
+        rounds, table, measured = benchmark(args.runs, engine, args.scheduler, args.workers, args.stop_time,
                                              threads, measure=fmus_alone_per_run if bounded else None)
     except ConnectionError as e:
         print(f"error: {e}", file=sys.stderr)
@@ -389,11 +389,11 @@ def main(argv=None):
     ok = int((table["status"] == "ok").sum())
     engine = table["engine"].iloc[0]  # the engine the runs report
     where = args.scheduler or f"a LocalCluster of {args.workers} workers x {threads} threads"
-    sizes = [len(r) for r in batches(range(args.runs), ROUND_RUNS)]
-    rounds = f" in {len(sizes)} rounds of up to {ROUND_RUNS} runs" if len(sizes) > 1 else ""
+    sizes, seconds = zip(*rounds)
+    in_rounds = f" in {len(rounds)} rounds of up to {ROUND_RUNS} runs" if len(rounds) > 1 else ""
     total = sum(seconds)
     print(f"{args.runs} runs of {args.stop_time:g} s (LQR Q3, 1 ms steps, {engine} engine, metrics included) on "
-          f"{where}{rounds}: {total:.1f} s wall time, {1e3 * total / args.runs:.2f} ms per run, {ok} ok")
+          f"{where}{in_rounds}: {total:.1f} s wall time, {1e3 * total / args.runs:.2f} ms per run, {ok} ok")
     if bounded:
         # each round's bound: the mean of the measurements just before and just after it
         bounds = [(a + b) / 2 * size / n for a, b, size in zip(measured, measured[1:], sizes)]
@@ -413,9 +413,8 @@ def main(argv=None):
         change = max(changes, key=abs)
         if abs(change) > 0.1:
             moved = f"{100 * abs(change):.0f} % {'slower' if change > 0 else 'faster'}"
-            where_moved = ("after the sweep than before it" if len(sizes) == 1
-                           else "after one round than before it")
-            print(f"warning: the FMUs alone ran {moved} {where_moved}: this machine's speed changed while it was "
+            between = "after the sweep than before it" if len(sizes) == 1 else "after one round than before it"
+            print(f"warning: the FMUs alone ran {moved} {between}: this machine's speed changed while it was "
                   "measured, and the percentage is uncertain by as much")
     return 0
 
