@@ -137,17 +137,23 @@ impl<'a> Hermite<'a> {
     /// of its own size (at least each piece's margin, as it is at least as large);
     /// None if a coefficient is not finite.
     fn joined_hull(&self, pieces: std::ops::Range<usize>) -> Option<(f64, f64)> {
-        let (mut lo, mut hi) = (f64::INFINITY, f64::NEG_INFINITY);
-        let mut sum = 0.0;
-        for k in pieces {
-            let third = (self.t[k + 1] - self.t[k]) * (1.0 / 3.0);
-            let (y0, y1) = (self.y[k], self.y[k + 1]);
-            let (b1, b2) = (y0 + self.dy[k] * third, y1 - self.dy[k + 1] * third);
-            sum += y0 + y1 + b1 + b2;
-            lo = lo.min(y0.min(y1).min(b1.min(b2)));
-            hi = hi.max(y0.max(y1).max(b1.max(b2)));
+        // Neighbouring pieces share a sample: the coefficients are the samples
+        // y_start..=y_end and the two inner ones of each piece. A plain compare
+        // (not f64::min, which looks for NaN) is enough: a coefficient that is
+        // not finite makes the sum so, and the hull None.
+        let all = pieces.start..=pieces.end;
+        let (t, y, dy) = (&self.t[all.clone()], &self.y[all.clone()], &self.dy[all]);
+        let (mut lo, mut hi, mut sum) = (y[0], y[0], y[0]);
+        for ((t, y), dy) in t.windows(2).zip(y.windows(2)).zip(dy.windows(2)) {
+            let third = (t[1] - t[0]) * (1.0 / 3.0);
+            let (b1, b2) = (y[0] + dy[0] * third, y[1] - dy[1] * third);
+            sum += b1 + b2 + y[1];
+            for v in [b1, b2, y[1]] {
+                lo = if v < lo { v } else { lo };
+                hi = if v > hi { v } else { hi };
+            }
         }
-        // min and max pass over NaN: the sum does not (and an overflow only prunes less)
+        // an overflow of the sum only prunes less
         if !sum.is_finite() {
             return None;
         }
@@ -513,11 +519,9 @@ fn fall_time(s: &Signals, theta2_signal: &Hermite) -> f64 {
 
 /// First point with |omega1| or |omega2| beyond DIVERGED_RATE or not finite.
 fn divergence_time(s: &Signals) -> f64 {
-    let bad = |k: usize| {
-        [s.omega1[k], s.omega2[k]]
-            .iter()
-            .any(|w| !w.is_finite() || w.abs() > DIVERGED_RATE)
-    };
+    // not at most the rate: beyond it, infinite or NaN
+    let bad =
+        |k: usize| !(s.omega1[k].abs() <= DIVERGED_RATE && s.omega2[k].abs() <= DIVERGED_RATE);
     (0..s.time.len())
         .find(|&k| bad(k))
         .map_or(f64::NAN, |k| s.time[k])
