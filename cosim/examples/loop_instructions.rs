@@ -1,14 +1,15 @@
 //! The paper's loop (dist/RotaryInvertedPendulumLoop.ssp, by default 10 s at
-//! 1 kHz, recording the states and u) run N times coupled, or N times with each
-//! FMU stepped alone, for an instruction counter to measure: `python -m
-//! rip.instruction_bench` runs it under callgrind, which counts instructions
-//! whatever else the machine is doing.
+//! 1 kHz, recording what the metrics need: the states, u, effort and cost) run
+//! N times coupled, N times with each FMU stepped alone, or N times coupled
+//! with each run's metrics computed after it (as a sweep does), for an
+//! instruction counter to measure: `python -m rip.instruction_bench` runs it
+//! under callgrind, which counts instructions whatever else the machine is doing.
 //!
-//! `loop_instructions coupled|alone N ORDERING [STOP_TIME]`
+//! `loop_instructions coupled|alone|metrics N ORDERING [STOP_TIME]`
 
 use std::path::Path;
 
-use cosim::{Ordering, RunSettings, System};
+use cosim::{Ordering, Run, RunSettings, System};
 
 /// N coupled runs (`System::run`).
 #[inline(never)]
@@ -16,6 +17,20 @@ fn coupled_runs(system: &System, settings: &RunSettings, n: usize) {
     for _ in 0..n {
         std::hint::black_box(system.run(settings).expect("the paper's loop runs"));
     }
+}
+
+/// N coupled runs, each with its metrics computed by [`metrics_of_run`].
+fn metrics_runs(system: &System, settings: &RunSettings, n: usize) {
+    for _ in 0..n {
+        let run = system.run(settings).expect("the paper's loop runs");
+        std::hint::black_box(metrics_of_run(&run, settings));
+    }
+}
+
+/// The metrics of a run, as a sweep computes them (what the counter counts).
+#[inline(never)]
+fn metrics_of_run(run: &Run, settings: &RunSettings) -> [f64; 18] {
+    cosim::batch::metrics_of(run, settings).expect("the run records what the metrics need")
 }
 
 /// N runs of the FMUs alone (`System::fmus_alone`); each makes a coupled run
@@ -33,8 +48,7 @@ fn alone_runs(system: &System, settings: &RunSettings, n: usize) {
 
 fn main() {
     let args: Vec<String> = std::env::args().collect();
-    let usage =
-        "usage: loop_instructions coupled|alone N gauss-seidel|jacobi|jacobi-ivp [STOP_TIME]";
+    let usage = "usage: loop_instructions coupled|alone|metrics N gauss-seidel|jacobi|jacobi-ivp [STOP_TIME]";
     let (mode, n, ordering, stop_time) = match &args[1..] {
         [mode, n, ordering] => (mode, n, ordering, "10"),
         [mode, n, ordering, stop_time] => (mode, n, ordering, stop_time.as_str()),
@@ -51,6 +65,7 @@ fn main() {
     match mode.as_str() {
         "coupled" => coupled_runs(&system, &settings, n),
         "alone" => alone_runs(&system, &settings, n),
+        "metrics" => metrics_runs(&system, &settings, n),
         _ => panic!("{usage}"),
     }
 }

@@ -5,10 +5,12 @@
 callgrind (valgrind) counts the instructions of the loop coupled (cosim's System::run) and of
 the FMUs alone (System::fmus_alone: each FMU stepped through the same points with its inputs
 replayed, fmi2Set + fmi2DoStep, nothing read; the coupled run it makes first to capture those
-inputs, and their gathering into a row of sets per step, are left out), less the same runs of one step (instantiation and initialization, as
-cargo bench -p cosim takes its loop), on the paper's SSP
-(dist/RotaryInvertedPendulumLoop.ssp, discrete LQR Q3, 1 ms steps, recording the states and
-u), in each ordering. An instruction count does not change with the machine's load, which the
+inputs, and their gathering into a row of sets per step, are left out), less the same runs of
+one step (instantiation and initialization, as cargo bench -p cosim takes its loop), on the
+paper's SSP (dist/RotaryInvertedPendulumLoop.ssp, discrete LQR Q3, 1 ms steps, recording what
+the metrics need: the states, u, effort and cost), in each ordering. Beside them, the metrics
+a sweep computes after each run (cosim::batch::metrics_of), per step of the run: work a
+sweep does beyond the coupled loop, which the FMUs alone do not. An instruction count does not change with the machine's load, which the
 CPU-time benchmarks (cargo bench -p cosim, python -m rip.bench) do: this is the figure to
 compare two builds by. It is not the time: the coupled loop also loses time to the FMUs and the
 master taking the caches from each other in turns, which instructions do not show.
@@ -56,13 +58,20 @@ REPLAY_WORK = {"*run_capturing*": "the coupled run that captures their inputs",
                "*Replay*new*": "the gathering of their inputs into rows"}
 
 
+# The example's function that computes a run's metrics, and nothing else.
+METRICS = "*metrics_of_run*"
+
+
 def check_toggles():
     """Refused if callgrind never enters one of REPLAY_WORK (inlined): the FMUs alone could then
-    not be told from it."""
+    not be told from it; nor METRICS, whose count would be 0."""
     for function, what in REPLAY_WORK.items():
         if collected("alone", 1, "gauss-seidel", STEP, function) == 0:
             raise RuntimeError(f"callgrind saw no call of cosim's {function.strip('*')} (inlined?): the FMUs "
                                f"alone cannot be told from {what}")
+    if collected("metrics", 1, "gauss-seidel", 2 * STEP, METRICS) == 0:
+        raise RuntimeError(f"callgrind saw no call of the example's {METRICS.strip('*')} (inlined?): the "
+                           "metrics cannot be counted")
 
 
 def measure(runs, ordering, stop_time):
@@ -76,6 +85,12 @@ def measure(runs, ordering, stop_time):
                 - collected(mode, runs, ordering, STEP, *functions)) / steps
 
     return loop("coupled", "*coupled_runs*"), loop("alone", "*alone_runs*", *REPLAY_WORK)
+
+
+def metrics_per_step(runs, ordering, stop_time):
+    """Instructions of the metrics of `runs` runs of `stop_time`, per step of those runs."""
+    steps = runs * round(stop_time / STEP)
+    return collected("metrics", runs, ordering, stop_time, METRICS) / steps
 
 
 def main(argv=None):
@@ -99,16 +114,19 @@ def main(argv=None):
         check_toggles()
         runs = f"{args.runs} run{'s' if args.runs > 1 else ''}"
         print(f"instructions per 1 ms step of the paper's loop (callgrind; {runs} of {args.stop_time:g} s less "
-              "the same of one step, recording the states and u)")
-        print(f"{'ordering':>12} {'coupled':>9} {'FMUs alone':>11} {'master+%':>9}")
+              "the same of one step, recording what the metrics need: the states, u, effort and cost)")
+        print(f"{'ordering':>12} {'coupled':>9} {'FMUs alone':>11} {'master+%':>9} {'metrics':>8} {'metrics+%':>10}")
         for ordering in args.ordering or ORDERINGS:
             coupled, alone = measure(args.runs, ordering, args.stop_time)
-            print(f"{ordering:>12} {coupled:>9,.0f} {alone:>11,.0f} {100 * (coupled / alone - 1):>8.1f}%")
+            metrics = metrics_per_step(args.runs, ordering, args.stop_time)
+            print(f"{ordering:>12} {coupled:>9,.0f} {alone:>11,.0f} {100 * (coupled / alone - 1):>8.1f}% "
+                  f"{metrics:>8,.0f} {100 * metrics / alone:>9.1f}%")
     except (RuntimeError, subprocess.CalledProcessError) as e:
         print(f"error: {e}", file=sys.stderr)
         return 1
     print("master+% = coupled / FMUs alone - 1, in instructions (the target, <= 20 %, is in CPU time: "
           "cargo bench -p cosim)")
+    print("metrics+% = a run's metrics (computed after it, as python -m rip.sweep does) / FMUs alone, per step")
     return 0
 
 
