@@ -349,7 +349,8 @@ def test_native_engine_sweep_equals_the_fmpy_sweep(swept, threads):
 
 def test_threads_give_the_runs_one_by_one_bit_for_bit():
     """rip_cosim's run_batch on several threads: the trajectories of single runs bit for bit,
-    and with metrics=True the native metrics of those trajectories, without them."""
+    and with metrics=True the native metrics of those trajectories, without them; with the
+    effort and cost read at the end instead of recorded, the same metrics and their last values."""
     import rip_cosim
 
     from rip.native import Loop
@@ -369,6 +370,14 @@ def test_threads_give_the_runs_one_by_one_bit_for_bit():
             time = [float(t) for t in np.frombuffer(run["time"])]
             expected = rip_cosim.metrics(time, *(col[n] for n in metrics.NEEDS))
             assert m["metrics"] == pytest.approx(expected, rel=0, abs=0, nan_ok=True)
+        # as a sweep runs them: the effort and cost read once at the end, not recorded
+        signals = [n for n in metrics.NEEDS if n not in metrics.AT_END]
+        lean = loop.system.run_batch(sets, 1.0, 1e-3, record=signals, at_end=list(metrics.AT_END),
+                                     threads=threads, metrics=True)
+        for run, m, full in zip(lean, measured, single, strict=True):
+            table = np.frombuffer(full["values"]).reshape(full["rows"], -1)
+            assert run["at_end"] == [(n, float(table[-1, full["columns"].index(n)])) for n in metrics.AT_END]
+            assert run["metrics"] == pytest.approx(m["metrics"], rel=0, abs=0, nan_ok=True)
     with pytest.raises(rip_cosim.CosimError, match="threads 0"):
         loop.system.run_batch(sets, threads=0, **kw)
 

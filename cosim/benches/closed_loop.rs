@@ -3,7 +3,8 @@
 //! what the FMUs cost on their own (each stepped alone with its inputs
 //! replayed: `System::fmus_alone`), what the master adds to that, and the
 //! real-time factor, in each ordering, recording the states and u (what a
-//! sweep's metrics need) and recording every output. CPU time of the
+//! sweep's metrics need at every point; the effort and cost they need are read
+//! at the end) and recording every output. CPU time of the
 //! benchmarking thread per run (a shared machine's other jobs do not count),
 //! median of repeated runs whose measurements are interleaved, FMUs
 //! extracted once. `cargo bench -p cosim`
@@ -15,8 +16,14 @@ use cosim::{Ordering, RunSettings, System};
 
 const RUNS: usize = 31;
 const STOP: f64 = 10.0;
-/// The closed loop's states and input: what the metrics need of a run.
-const STATES_AND_U: [&str; 7] = cosim::batch::NEEDS;
+/// What a sweep's run records (the closed loop's states and input) and reads
+/// at its end (the effort and cost) for its metrics.
+fn for_metrics(ordering: Ordering) -> RunSettings {
+    let mut settings = RunSettings::new(0.0, STOP, 1e-3, ordering);
+    settings.record = Some(cosim::batch::SIGNALS.map(String::from).to_vec());
+    settings.at_end = cosim::batch::AT_END.map(String::from).to_vec();
+    settings
+}
 
 fn median(mut samples: Vec<f64>) -> f64 {
     samples.sort_by(f64::total_cmp);
@@ -52,10 +59,10 @@ fn main() {
         "own+%"
     );
     for ordering in Ordering::ALL {
-        let mut settings = RunSettings::new(0.0, STOP, 1e-3, ordering);
-        settings.record = Some(STATES_AND_U.map(String::from).to_vec());
+        let settings = for_metrics(ordering);
         let mut every = settings.clone();
         every.record = None;
+        every.at_end = Vec::new();
         // Instantiation and initialization (the controller designs K there):
         // a run of one step.
         let mut one_step = settings.clone();
@@ -108,8 +115,7 @@ fn main() {
         }
     }
     // What a sweep computes beside each run instead of returning its trajectory.
-    let mut settings = RunSettings::new(0.0, STOP, 1e-3, Ordering::GaussSeidel);
-    settings.record = Some(STATES_AND_U.map(String::from).to_vec());
+    let settings = for_metrics(Ordering::GaussSeidel);
     let run = system.run(&settings).expect("the paper's loop runs");
     let metrics = median(
         (0..RUNS)

@@ -1,5 +1,6 @@
 //! The paper's loop (dist/RotaryInvertedPendulumLoop.ssp, by default 10 s at
-//! 1 kHz, recording what the metrics need: the states, u, effort and cost) run
+//! 1 kHz, recording what the metrics need: the states and u at every point,
+//! the effort and cost read at the end) run
 //! N times coupled, N times with each FMU stepped alone, or N times coupled
 //! with each run's metrics computed after it (as a sweep does), for an
 //! instruction counter to measure: `python -m rip.instruction_bench` runs it
@@ -61,7 +62,9 @@ fn main() {
     let system =
         System::from_ssp(&ssp).unwrap_or_else(|e| panic!("{e} (run ./scripts/build first)"));
     let mut settings = RunSettings::new(0.0, stop_time, 1e-3, ordering);
-    settings.record = Some(cosim::batch::NEEDS.map(String::from).to_vec());
+    // what a sweep's runs record, and read at the end, for their metrics
+    settings.record = Some(cosim::batch::SIGNALS.map(String::from).to_vec());
+    settings.at_end = cosim::batch::AT_END.map(String::from).to_vec();
     match mode.as_str() {
         "coupled" => coupled_runs(&system, &settings, n),
         "alone" => alone_runs(&system, &settings, n),

@@ -56,25 +56,29 @@ pub fn run_each<T: Send>(
     done.into_iter().map(|(_, r)| r).collect()
 }
 
-/// The recorded columns the metrics read (`rip.metrics.NEEDS`).
-pub const NEEDS: [&str; 7] = [
+/// The columns the metrics read at every point (`rip.metrics.NEEDS`, less
+/// [`AT_END`]).
+pub const SIGNALS: [&str; 5] = [
     "plant.theta1",
     "plant.theta2",
     "plant.omega1",
     "plant.omega2",
     "controller.u",
-    "controller.effort",
-    "controller.cost",
 ];
 
-/// The metrics of a run ([`metrics::KEYS`]) from its recording; the arm
-/// set-point is `controller.theta1_ref` as the settings step or set it.
+/// What the metrics read of the run's end only: read after the last step
+/// ([`RunSettings::at_end`]), or the last row of its recording.
+pub const AT_END: [&str; 2] = ["controller.effort", "controller.cost"];
+
+/// The metrics of a run ([`metrics::KEYS`]) from its recording of
+/// [`SIGNALS`] and its values of [`AT_END`]; the arm set-point is
+/// `controller.theta1_ref` as the settings step or set it.
 pub fn metrics_of(run: &Run, settings: &RunSettings) -> Result<[f64; 18], String> {
     let recording = &run.recording;
     if recording.rows() == 0 {
         return Err("the run recorded no point".into());
     }
-    let columns: Vec<Vec<f64>> = NEEDS
+    let columns: Vec<Vec<f64>> = SIGNALS
         .iter()
         .map(|name| {
             recording
@@ -82,6 +86,19 @@ pub fn metrics_of(run: &Run, settings: &RunSettings) -> Result<[f64; 18], String
                 .ok_or_else(|| format!("the metrics need {name}, which the run did not record"))
         })
         .collect::<Result<_, _>>()?;
+    let [effort, cost] = AT_END.map(|name| {
+        run.at_end
+            .iter()
+            .find(|(read, _)| read == name)
+            .and_then(|(_, value)| value.as_f64())
+            .or_else(|| recording.last(name))
+            .ok_or_else(|| {
+                format!(
+                    "the metrics need {name}, which the run neither recorded nor read at the end"
+                )
+            })
+    });
+    let (effort, cost) = (effort?, cost?);
     let reference = "controller.theta1_ref";
     let initial = settings
         .parameters
@@ -112,8 +129,8 @@ pub fn metrics_of(run: &Run, settings: &RunSettings) -> Result<[f64; 18], String
         omega1: &columns[2],
         omega2: &columns[3],
         u: &columns[4],
-        effort: &columns[5],
-        cost: &columns[6],
+        effort,
+        cost,
         set_point: set_point.as_deref(),
     }))
 }

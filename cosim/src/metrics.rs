@@ -38,7 +38,8 @@ pub const FALL_ANGLE: f64 = std::f64::consts::FRAC_PI_2;
 /// An angular velocity beyond any physical sense for this rig (rad/s).
 pub const DIVERGED_RATE: f64 = 1e3;
 
-/// The signals of a run the metrics read (`rip.metrics.NEEDS`), and the arm
+/// The signals of a run the metrics read (`rip.metrics.NEEDS`): the states
+/// and u at each point, the effort and cost the run ends with, and the arm
 /// set-point at each point (None: 0 throughout).
 #[derive(Clone, Copy, Debug)]
 pub struct Signals<'a> {
@@ -48,8 +49,8 @@ pub struct Signals<'a> {
     pub omega1: &'a [f64],
     pub omega2: &'a [f64],
     pub u: &'a [f64],
-    pub effort: &'a [f64],
-    pub cost: &'a [f64],
+    pub effort: f64,
+    pub cost: f64,
     pub set_point: Option<&'a [f64]>,
 }
 
@@ -536,8 +537,7 @@ pub fn compute(s: &Signals) -> [f64; 18] {
     let n = s.time.len();
     let mut m = [f64::NAN; 18];
     m[12] = peak_abs(s.u);
-    m[13] = s.effort[n - 1];
-    m[14] = s.cost[n - 1];
+    (m[13], m[14]) = (s.effort, s.cost);
     m[16] = divergence_time(s);
     if n < 2 {
         m[17] = 0.0;

@@ -166,6 +166,55 @@ fn recording_fewer_variables_changes_no_value() {
     }
 }
 
+/// A variable read at the end of a run is its recorded last value, bit for
+/// bit, in every ordering; the metrics from it are those from the recording,
+/// and a name that is not a variable is refused before the run.
+#[test]
+fn values_read_at_the_end_are_the_last_recorded_ones() {
+    let system = System::from_ssp(&dist_ssp()).unwrap();
+    let at_end = ["controller.effort", "controller.cost", "plant.current"];
+    for ordering in Ordering::ALL {
+        let every = system.run(&settings(ordering, 2.0)).unwrap();
+        let mut chosen = settings(ordering, 2.0);
+        chosen.record = Some(cosim::batch::SIGNALS.map(String::from).to_vec());
+        chosen.at_end = at_end.map(String::from).to_vec();
+        let run = system.run(&chosen).unwrap();
+        assert_eq!(run.recording.columns, cosim::batch::SIGNALS);
+        let read: Vec<(&str, f64)> = run
+            .at_end
+            .iter()
+            .map(|(name, value)| (name.as_str(), value.as_f64().unwrap()))
+            .collect();
+        let recorded: Vec<(&str, f64)> = at_end
+            .iter()
+            .map(|&name| (name, every.recording.last(name).unwrap()))
+            .collect();
+        assert_eq!(read, recorded, "{ordering}");
+        // the effort and cost end where the recorded ones do, and grew on the way
+        assert!(recorded[0].1 > 0.0 && recorded[1].1 > 0.0, "{recorded:?}");
+        assert_eq!(
+            cosim::batch::metrics_of(&run, &chosen).map(|m| m.map(f64::to_bits)),
+            cosim::batch::metrics_of(&every, &settings(ordering, 2.0)).map(|m| m.map(f64::to_bits)),
+            "{ordering}"
+        );
+    }
+    let mut wrong = settings(Ordering::GaussSeidel, 0.01);
+    wrong.at_end = vec!["controller.efort".into()];
+    let message = system.run(&wrong).unwrap_err().to_string();
+    assert!(
+        message.contains("efort") && message.contains("controller"),
+        "{message}"
+    );
+    let mut neither = settings(Ordering::GaussSeidel, 0.01);
+    neither.record = Some(cosim::batch::SIGNALS.map(String::from).to_vec());
+    let run = system.run(&neither).unwrap();
+    let message = cosim::batch::metrics_of(&run, &neither).unwrap_err();
+    assert!(
+        message.contains("controller.effort") && message.contains("at the end"),
+        "{message}"
+    );
+}
+
 /// Each FMU stepped alone with its inputs replayed does the coupled run's
 /// work: it ends where the coupled run ends, bit for bit, in every ordering.
 #[test]

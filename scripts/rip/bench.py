@@ -6,8 +6,9 @@
   run (fmi2Set + fmi2DoStep, nothing read: rip_cosim System.fmus_alone), the floor any master
   pays; "+ reads" adds, in those runs alone, reading what the loop reads of each FMU where the loop reads it
   (the calls, and the outputs these FMUs compute when they are read);
-- native: the Rust master (cosim/) through the extension rip_cosim, recording the states, u,
-  effort and cost (what rip.metrics needs, rip.metrics.NEEDS), and through rip.native.Loop.run,
+- native: the Rust master (cosim/) through the extension rip_cosim, recording the states and u
+  and reading the effort and cost at the end (what rip.metrics needs, rip.metrics.NEEDS, as a
+  sweep's runs read it), and through rip.native.Loop.run,
   which records every output and builds the Result as rip.simulate does;
 - fmpy: the Python master on fmpy (rip.simulate), the same FMUs and calls, the same Result;
 - scipy: what a Python user writes without FMUs: the same sampled loop, u(t_k) = -K x(t_k)
@@ -28,7 +29,7 @@ from scipy.integrate import solve_ivp
 
 from . import paper
 from .master import simulate
-from .metrics import NEEDS
+from .metrics import AT_END, NEEDS
 from .native import Loop
 
 STOP, STEP, Q3 = 10.0, 1e-3, (100, 20, 10, 1)
@@ -94,7 +95,7 @@ def main(argv=None):
     # the same scenario as the extension's own argument list
     parameters = [("plant", "theta2_0", 0.1), ("controller", "design", "dlqr")] + [
         ("controller", f"q{i}", float(q)) for i, q in enumerate(Q3, start=1)] + [("controller", "r", 1.0)]
-    system, record = loop.system, list(NEEDS)
+    system, record, at_end = loop.system, [n for n in NEEDS if n not in AT_END], list(AT_END)
 
     samples = {k: [] for k in ("plant", "controller", "reads", "init", "raw", "loop")}
     for _ in range(args.runs):
@@ -104,8 +105,10 @@ def main(argv=None):
         reading = {c: s for c, s, _ in system.fmus_alone(STOP, STEP, parameters=parameters, record=record,
                                                         read=True)}
         samples["reads"].append(sum(reading.values()) - sum(alone.values()))
-        samples["init"].append(cpu_time(lambda: system.run(STEP, STEP, parameters=parameters, record=record), 1))
-        samples["raw"].append(cpu_time(lambda: system.run(STOP, STEP, parameters=parameters, record=record), 1))
+        samples["init"].append(cpu_time(lambda: system.run(STEP, STEP, parameters=parameters, record=record,
+                                                           at_end=at_end), 1))
+        samples["raw"].append(cpu_time(lambda: system.run(STOP, STEP, parameters=parameters, record=record,
+                                                          at_end=at_end), 1))
         samples["loop"].append(cpu_time(lambda: loop.run(**scenario), 1))
     m = {k: float(np.median(v)) for k, v in samples.items()}
     fmpy = cpu_time(lambda: simulate(**scenario), args.fmpy_runs)

@@ -7,8 +7,9 @@ the FMUs alone (System::fmus_alone: each FMU stepped through the same points wit
 replayed, fmi2Set + fmi2DoStep, nothing read; the coupled run it makes first to capture those
 inputs, and their gathering into a row of sets per step, are left out), less the same runs of
 one step (instantiation and initialization, as cargo bench -p cosim takes its loop), on the
-paper's SSP (dist/RotaryInvertedPendulumLoop.ssp, discrete LQR Q3, 1 ms steps, recording what
-the metrics need: the states, u, effort and cost), in each ordering. Beside them, the metrics
+paper's SSP (dist/RotaryInvertedPendulumLoop.ssp, discrete LQR Q3, 1 ms steps, as a sweep's
+runs: recording the states and u, and reading the effort and cost at the end, what the metrics
+need), in each ordering. Beside them, the metrics
 a sweep computes after each run (cosim::batch::metrics_of), per step of the run: work a
 sweep does beyond the coupled loop, which the FMUs alone do not. An instruction count does not change with the machine's load, which the
 CPU-time benchmarks (cargo bench -p cosim, python -m rip.bench) do: this is the figure to
@@ -114,7 +115,7 @@ def main(argv=None):
         check_toggles()
         runs = f"{args.runs} run{'s' if args.runs > 1 else ''}"
         print(f"instructions per 1 ms step of the paper's loop (callgrind; {runs} of {args.stop_time:g} s less "
-              "the same of one step, recording what the metrics need: the states, u, effort and cost)")
+              "the same of one step, recording the states and u, the effort and cost read at the end)")
         print(f"{'ordering':>12} {'coupled':>9} {'FMUs alone':>11} {'master+%':>9} {'metrics':>8} {'metrics+%':>10}")
         for ordering in args.ordering or ORDERINGS:
             coupled, alone = measure(args.runs, ordering, args.stop_time)

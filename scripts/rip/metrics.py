@@ -29,6 +29,9 @@ BAND = 0.002  # rad
 # The outputs compute() reads of a run (a sweep records only these: rip.native.Loop.run_batch).
 NEEDS = ("plant.theta1", "plant.theta2", "plant.omega1", "plant.omega2", "controller.u", "controller.effort",
          "controller.cost")
+# Of NEEDS, those compute() reads only the last value of: a native run of a sweep reads them once
+# after its last step instead of recording them at every point.
+AT_END = ("controller.effort", "controller.cost")
 
 
 class Hermite:

@@ -18,7 +18,7 @@ import numpy as np
 from .engine import (CONNECTIONS, CONTROLLER_FMU, PLANT_FMU, REFERENCE_CONNECTIONS, STATUS_NAMES, SimulationError,
                      StepRefused, checked_set_point, grid_steps, loop_result, run_settings, scenario, set_points,
                      start_value, to_structured, unknown_variable)
-from .metrics import NEEDS
+from .metrics import AT_END, NEEDS
 
 try:
     import rip_cosim
@@ -180,7 +180,9 @@ class Loop:
         sets = [self._checked(_parameters(*scenario(**s))) for s in scenarios]
         gains = [f"controller.K{i}" for i in range(1, 5)]
         try:
-            raws = self.system.run_batch(sets, stop_time, step, ordering, start_time, record=list(NEEDS),
+            # the signals recorded at every point; the effort and cost read once, at the end
+            raws = self.system.run_batch(sets, stop_time, step, ordering, start_time,
+                                         record=[n for n in NEEDS if n not in AT_END], at_end=list(AT_END),
                                          after_init=gains, threads=threads, metrics=True)
         except rip_cosim.CosimError as e:
             raise SimulationError(str(e)) from e

@@ -345,7 +345,8 @@ def fmus_alone_per_run(points, sample=40, threads=None):
         stop_time, step = kw.pop("stop_time", 10.0), kw.pop("step", 1e-3)
         kw.pop("ordering", None)
         parameters = _parameters(*scenario(**kw))
-        alone = loop.system.fmus_alone(stop_time, step, parameters=parameters, record=list(metrics.NEEDS))
+        alone = loop.system.fmus_alone(stop_time, step, parameters=parameters,
+                                       record=[n for n in metrics.NEEDS if n not in metrics.AT_END])
         return sum(steps + init for _, steps, init in alone)
 
     with ThreadPoolExecutor(max_workers=threads or cores()) as pool:

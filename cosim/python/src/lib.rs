@@ -9,7 +9,7 @@
 //!
 //! A run is a dict: `columns` (`component.variable`), `rows`, `time` and
 //! `values` (bytes of float64, row-major, for numpy.frombuffer),
-//! `after_init` [(name, value)], `log` [str] and `error` (None, or the
+//! `after_init` [(name, value)], `at_end` [(name, value)], `log` [str] and `error` (None, or the
 //! message of the FMU call that stopped the run; the data until then is kept;
 //! `refused`: (component, time, step, status, messages) when it was fmi2DoStep).
 //! The run wrapper used by the project is `rip.native` (scripts/rip/native.py).
@@ -113,6 +113,11 @@ fn run_to_py<'py>(
         after_init.append((name, value_to_py(py, value)?))?;
     }
     d.set_item("after_init", after_init)?;
+    let at_end = PyList::empty(py);
+    for (name, value) in &run.at_end {
+        at_end.append((name, value_to_py(py, value)?))?;
+    }
+    d.set_item("at_end", at_end)?;
     let log: Vec<String> = run.log.iter().map(|m| m.to_string()).collect();
     d.set_item("log", log)?;
     d.set_item("error", error)?;
@@ -130,6 +135,7 @@ struct System {
 }
 
 /// A run's settings from Python's arguments, before its parameters.
+#[allow(clippy::too_many_arguments)]
 fn run_settings(
     stop_time: f64,
     step: f64,
@@ -137,12 +143,14 @@ fn run_settings(
     start_time: f64,
     record: Option<Vec<String>>,
     after_init: Option<Vec<String>>,
+    at_end: Option<Vec<String>>,
     step_inputs: Option<Vec<(String, f64, f64, f64)>>,
 ) -> PyResult<RunSettings> {
     let ordering = ordering.parse().map_err(to_py_err)?;
     let mut settings = RunSettings::new(start_time, stop_time, step, ordering);
     settings.record = record;
     settings.after_init = after_init;
+    settings.at_end = at_end.unwrap_or_default();
     settings.step_inputs = step_inputs
         .unwrap_or_default()
         .into_iter()
@@ -238,12 +246,13 @@ impl System {
 
     /// One run; parameters [(component, variable, value)] apply after the
     /// SSP's. record: names to record (None: every output); after_init: names
-    /// read after initialization (None: every calculated parameter);
-    /// step_inputs: [(component.variable, before, after, at)], Real inputs the
+    /// read after initialization (None: every calculated parameter); at_end:
+    /// names read once after the last step (the values the run ends with, in
+    /// `at_end`, without a column each); step_inputs: [(component.variable, before, after, at)], Real inputs the
     /// master sets at every point (a set-point step: `after` from the first
     /// point t >= at). Raises StepError (with .partial) when an FMU call stops
     /// the run.
-    #[pyo3(signature = (stop_time, step, ordering = "gauss-seidel", start_time = 0.0, parameters = None, record = None, after_init = None, step_inputs = None))]
+    #[pyo3(signature = (stop_time, step, ordering = "gauss-seidel", start_time = 0.0, parameters = None, record = None, after_init = None, at_end = None, step_inputs = None))]
     #[allow(clippy::too_many_arguments)]
     fn run<'py>(
         &self,
@@ -255,6 +264,7 @@ impl System {
         parameters: Option<&Bound<'py, PyAny>>,
         record: Option<Vec<String>>,
         after_init: Option<Vec<String>>,
+        at_end: Option<Vec<String>>,
         step_inputs: Option<Vec<(String, f64, f64, f64)>>,
     ) -> PyResult<Bound<'py, PyDict>> {
         let mut settings = run_settings(
@@ -264,6 +274,7 @@ impl System {
             start_time,
             record,
             after_init,
+            at_end,
             step_inputs,
         )?;
         settings.parameters = parameters_of(parameters)?;
@@ -326,6 +337,7 @@ impl System {
             record,
             Some(Vec::new()),
             None,
+            None,
         )?;
         settings.parameters = parameters_of(parameters)?;
         let (_, alone) = py
@@ -346,8 +358,9 @@ impl System {
     /// threads: runs at once, each on instances of its own (the same bits as
     /// one by one). metrics: each run's metrics (cosim's `metrics`, the
     /// definitions of rip.metrics) under `metrics`, computed here, and no
-    /// trajectory (`values` empty): the record must hold rip.metrics.NEEDS.
-    #[pyo3(signature = (parameter_sets, stop_time, step, ordering = "gauss-seidel", start_time = 0.0, record = None, after_init = None, step_inputs = None, threads = 1, metrics = false))]
+    /// trajectory (`values` empty): the record must hold the states and u, and
+    /// the record or at_end the effort and cost (rip.metrics.NEEDS).
+    #[pyo3(signature = (parameter_sets, stop_time, step, ordering = "gauss-seidel", start_time = 0.0, record = None, after_init = None, at_end = None, step_inputs = None, threads = 1, metrics = false))]
     #[allow(clippy::too_many_arguments)]
     fn run_batch<'py>(
         &self,
@@ -359,6 +372,7 @@ impl System {
         start_time: f64,
         record: Option<Vec<String>>,
         after_init: Option<Vec<String>>,
+        at_end: Option<Vec<String>>,
         step_inputs: Option<Vec<(String, f64, f64, f64)>>,
         threads: usize,
         metrics: bool,
@@ -373,6 +387,7 @@ impl System {
             start_time,
             record,
             after_init,
+            at_end,
             step_inputs,
         )?;
         let mut all = Vec::new();
@@ -532,8 +547,8 @@ fn metrics<'py>(
         omega1: &omega1,
         omega2: &omega2,
         u: &u,
-        effort: &effort,
-        cost: &cost,
+        effort: effort[n - 1],
+        cost: cost[n - 1],
         set_point: set_point.as_deref(),
     });
     metrics_to_py(py, &m)

@@ -104,8 +104,50 @@ impl System {
         for c in 0..self.components.len() {
             instances.push(self.start(c, settings, parameters)?);
         }
-        let mut after_init = Vec::new();
-        for &(c, v) in &plan.after_init {
+        let after_init = self.read_once(&plan.after_init, instances)?;
+        let mut state = State::new(plan, &self.links, n_steps);
+        if capture {
+            state.inputs = Some(Inputs::default());
+        }
+        let mut stepping = Stepping {
+            plan,
+            links: &self.links,
+            state: &mut state,
+            instances,
+        };
+        let outcome = match settings.ordering {
+            Ordering::GaussSeidel => stepping.gauss_seidel(settings, n_steps),
+            Ordering::Jacobi | Ordering::JacobiIvp => stepping.jacobi(settings, n_steps),
+        };
+        let outcome = outcome.and_then(|()| self.read_once(&plan.at_end, instances));
+        let mut run = Run {
+            recording: state.recording,
+            after_init,
+            at_end: Vec::new(),
+            log: Vec::new(),
+            inputs: state.inputs,
+        };
+        match outcome {
+            Ok(at_end) => {
+                run.at_end = at_end;
+                Ok(run)
+            }
+            Err(error) => Err(Failure {
+                error,
+                partial: Some(Box::new(run)),
+            }),
+        }
+    }
+
+    /// The variables `vars` (component, variable) read once, named
+    /// `component.variable` (a String variable is left out).
+    fn read_once(
+        &self,
+        vars: &[(usize, usize)],
+        instances: &mut [Instance],
+    ) -> Result<Vec<(String, Value)>, Error> {
+        let mut values = Vec::with_capacity(vars.len());
+        for &(c, v) in vars {
             let var = &self.components[c].fmu.model_description.variables[v];
             let vr = [var.value_reference];
             let value = match kind_of(var.var_type) {
@@ -126,35 +168,9 @@ impl System {
                 }
                 None => continue,
             };
-            after_init.push((format!("{}.{}", self.components[c].name, var.name), value));
+            values.push((format!("{}.{}", self.components[c].name, var.name), value));
         }
-        let mut state = State::new(plan, &self.links, n_steps);
-        if capture {
-            state.inputs = Some(Inputs::default());
-        }
-        let mut stepping = Stepping {
-            plan,
-            links: &self.links,
-            state: &mut state,
-            instances,
-        };
-        let outcome = match settings.ordering {
-            Ordering::GaussSeidel => stepping.gauss_seidel(settings, n_steps),
-            Ordering::Jacobi | Ordering::JacobiIvp => stepping.jacobi(settings, n_steps),
-        };
-        let run = Run {
-            recording: state.recording,
-            after_init,
-            log: Vec::new(),
-            inputs: state.inputs,
-        };
-        match outcome {
-            Ok(()) => Ok(run),
-            Err(error) => Err(Failure {
-                error,
-                partial: Some(Box::new(run)),
-            }),
-        }
+        Ok(values)
     }
 }
 

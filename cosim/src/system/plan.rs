@@ -66,6 +66,7 @@ pub(super) struct Plan {
     pub(super) record_component: Vec<usize>,
     pub(super) columns: Vec<String>,
     pub(super) after_init: Vec<(usize, usize)>,
+    pub(super) at_end: Vec<(usize, usize)>,
     pub(super) slots: PerKind<usize>,
     /// The step inputs, resolved.
     pub(super) drives: Vec<Drive>,
@@ -201,6 +202,11 @@ impl System {
             record_component: record_order.iter().map(|&(c, _)| c).collect(),
             columns,
             after_init: self.read_after_init(settings)?,
+            at_end: settings
+                .at_end
+                .iter()
+                .map(|name| self.locate(name, "variable read at the end"))
+                .collect::<Result<_, _>>()?,
             slots: layout.slots,
             drives,
         })

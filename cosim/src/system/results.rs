@@ -26,6 +26,13 @@ impl Recording {
         Some(self.values.chunks_exact(n).map(|row| row[j]).collect())
     }
 
+    /// The last recorded value of `name` (None: not recorded, or no row).
+    pub fn last(&self, name: &str) -> Option<f64> {
+        let j = self.columns.iter().position(|c| c == name)?;
+        let start = self.values.len().checked_sub(self.columns.len())?;
+        Some(self.values[start + j])
+    }
+
     /// CSV with a `time` column first; values in their shortest exact form.
     pub fn write_csv(&self, out: impl std::io::Write) -> std::io::Result<()> {
         self.write_csv_typed(out, &vec![false; self.columns.len()])
@@ -61,6 +68,8 @@ pub struct Run {
     pub recording: Recording,
     /// The variables read after initialization (`component.variable`, value).
     pub after_init: Vec<(String, Value)>,
+    /// The variables read once after the last step (`component.variable`, value).
+    pub at_end: Vec<(String, Value)>,
     /// Every message the FMUs logged during the run.
     pub log: Vec<LogMessage>,
     /// The connector values each step started with (for [`System::fmus_alone`]).

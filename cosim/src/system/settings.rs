@@ -64,6 +64,9 @@ pub struct RunSettings {
     /// `component.variable` names read once after initialization; None:
     /// every calculated parameter.
     pub after_init: Option<Vec<String>>,
+    /// `component.variable` names read once after the last step: the values
+    /// the run ends with, without recording them at every point.
+    pub at_end: Vec<String>,
     /// Real inputs the master sets itself at every communication point (a
     /// set-point step), after the component's connected inputs and before
     /// its outputs are read.
@@ -91,6 +94,7 @@ impl RunSettings {
             parameters: Vec::new(),
             record: None,
             after_init: None,
+            at_end: Vec::new(),
             step_inputs: Vec::new(),
         }
     }
