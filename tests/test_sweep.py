@@ -289,17 +289,27 @@ def test_sweep_on_an_existing_cluster_by_its_address(swept):
         np.testing.assert_array_equal(table[col], swept[col][:2])  # nan equals nan here
 
 
-def test_the_local_clusters_workers_do_not_sample_their_stacks():
+def test_the_local_clusters_servers_keep_their_own_work_out_of_the_runs_way():
     """A task is one native call, which Dask's profiler cannot see into: the LocalCluster's
-    workers run without it (it took CPU from the runs), while the rest of this process keeps
-    Dask's own setting."""
+    workers run without it, and its scheduler and workers tick and monitor the system every 1 s
+    and 5 s instead of every 20 ms and 0.5 s (all of it took CPU from the runs), while the rest of
+    this process keeps Dask's own settings."""
     import dask
     from dask.distributed import Client
 
+    def periods(dask_worker=None, dask_scheduler=None):  # ms, as the servers run them
+        server = dask_worker or dask_scheduler
+        return {name: server.periodic_callbacks[name].callback_time for name in ("tick", "monitor")}
+
     with rs.local_cluster(n_workers=2) as cluster, Client(cluster) as client:
         profiling = client.run(lambda: dask.config.get("distributed.worker.profile.enabled"))
+        workers = client.run(periods)
+        scheduler = client.run_on_scheduler(periods)
     assert len(profiling) == 2 and not any(profiling.values()), profiling
+    assert list(workers.values()) == [{"tick": 1000, "monitor": 5000}] * 2, workers
+    assert scheduler == {"tick": 1000, "monitor": 5000}, scheduler
     assert dask.config.get("distributed.worker.profile.enabled")
+    assert dask.config.get("distributed.admin.tick.interval") == "20ms"
 
 
 def test_lqr_q3_has_the_least_q3_cost_of_the_energy_designs():

@@ -166,14 +166,27 @@ def cores():
     return len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1)
 
 
+# What a LocalCluster's servers (its scheduler here, its nannies and workers) do besides the runs,
+# done less often or not at all: a task is one native call that lets go of the GIL, so the event
+# loops stay responsive and Dask's profiler would see nothing of it. Its sampling every 10 ms took
+# 2 to 7 % of the workers' CPU time in a sweep; the loops' responsiveness tick (every 20 ms by
+# default) and the system monitor of CPU, memory and network for the dashboard (every 0.5 s) took,
+# idle, 5 to 8 % of a core in this process and 2.4 to 3.0 % in each worker, against 2.0 to 2.6 %
+# and 1.0 % with these settings.
+QUIET_SERVERS = {
+    "distributed.worker.profile.enabled": False,
+    "distributed.admin.tick.interval": "1s",
+    "distributed.admin.system-monitor.interval": "5s",
+}
+
+
 def local_cluster(n_workers=DEFAULT_WORKERS):
-    """A LocalCluster of single-threaded worker processes (the FMUs' runs are CPU bound) that do not
-    sample their threads' stacks: a task is one native call, of which Dask's profiler would see
-    nothing, and its sampling every 10 ms took 2 to 7 % of the workers' CPU time in a sweep."""
+    """A LocalCluster of single-threaded worker processes (the FMUs' runs are CPU bound) whose
+    servers keep their own work out of the runs' way (QUIET_SERVERS)."""
     import dask
     from dask.distributed import LocalCluster
 
-    with dask.config.set({"distributed.worker.profile.enabled": False}):  # the workers take it from here
+    with dask.config.set(QUIET_SERVERS):  # the scheduler and the workers take it from here
         return LocalCluster(n_workers=n_workers, threads_per_worker=1, processes=True,
                             dashboard_address=":0")  # any free port: several clusters may run at once
 
@@ -325,7 +338,7 @@ def benchmark(n_runs, engine=None, scheduler=None, n_workers=DEFAULT_WORKERS, st
     return timed, table, measured
 
 
-def fmus_alone_per_run(points, sample=40, threads=None):
+def fmus_alone_per_run(points, sample=120, threads=None):
     """CPU seconds per run of the FMUs alone (each instantiated and initialized, then stepped
     through the run with its inputs replayed, nothing read: the floor of any master), the mean
     over `sample` of the points, measured on `threads` threads at once (None: one per core), so
