@@ -202,11 +202,7 @@ impl System {
             record_component: record_order.iter().map(|&(c, _)| c).collect(),
             columns,
             after_init: self.read_after_init(settings)?,
-            at_end: settings
-                .at_end
-                .iter()
-                .map(|name| self.locate(name, "variable read at the end"))
-                .collect::<Result<_, _>>()?,
+            at_end: self.read_at_end(settings)?,
             slots: layout.slots,
             drives,
         })
@@ -405,6 +401,25 @@ impl System {
                         int: Gather::new(int),
                         bool: Gather::new(bool),
                     },
+                }
+            })
+            .collect()
+    }
+
+    /// The variables read once after the last step (a String is refused: the
+    /// run's values are numbers).
+    fn read_at_end(&self, settings: &RunSettings) -> Result<Vec<(usize, usize)>, Error> {
+        let md = |c: usize| &self.components[c].fmu.model_description;
+        settings
+            .at_end
+            .iter()
+            .map(|name| {
+                let (c, v) = self.locate(name, "variable read at the end")?;
+                match kind_of(md(c).variables[v].var_type) {
+                    Some(_) => Ok((c, v)),
+                    None => Err(Error::Settings(format!(
+                        "{name}: String variables cannot be read at the end"
+                    ))),
                 }
             })
             .collect()
