@@ -166,6 +166,39 @@ fn recording_fewer_variables_changes_no_value() {
     }
 }
 
+/// A Gauss-Seidel point that reads and sets only Reals is walked as its list
+/// of FMI calls; a capturing run (the one `fmus_alone` makes, which keeps the
+/// connector values) walks the general actions. Both give the same run, bit
+/// for bit, recording the states and u or every output, with a set-point step
+/// (which drives an input, so both walk the actions) or without.
+#[test]
+fn the_real_calls_of_a_point_run_as_its_actions_do() {
+    let system = System::from_ssp(&dist_ssp()).unwrap();
+    let mut few = settings(Ordering::GaussSeidel, 1.0);
+    few.record = Some(cosim::batch::SIGNALS.map(String::from).to_vec());
+    let mut stepped = settings(Ordering::GaussSeidel, 1.0);
+    stepped.step_inputs = vec![cosim::StepInput {
+        variable: "controller.theta1_ref".into(),
+        before: 0.0,
+        after: 0.2,
+        at: 0.5,
+    }];
+    for s in [settings(Ordering::GaussSeidel, 1.0), few, stepped] {
+        let fast = system.run(&s).unwrap();
+        let (general, _) = system.fmus_alone(&s, false).unwrap();
+        assert_eq!(fast.recording.columns, general.recording.columns);
+        assert_eq!(fast.recording.time, general.recording.time);
+        let bits = |run: &cosim::Run| {
+            run.recording
+                .values
+                .iter()
+                .map(|v| v.to_bits())
+                .collect::<Vec<_>>()
+        };
+        assert_eq!(bits(&fast), bits(&general), "{:?}", s.record);
+    }
+}
+
 /// A variable read at the end of a run is its recorded last value, bit for
 /// bit, in every ordering; the metrics from it are those from the recording,
 /// and a name that is not a variable is refused before the run.

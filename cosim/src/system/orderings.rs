@@ -6,7 +6,7 @@ use crate::{Error, Value};
 
 use super::System;
 use super::connections::{Link, Typed};
-use super::plan::{Action, Plan};
+use super::plan::{Action, Plan, RealCall};
 use super::results::{Failure, Run};
 use super::settings::{Ordering, RunSettings};
 use super::state::{Inputs, Kind, State, kind_of};
@@ -219,15 +219,30 @@ impl Stepping<'_> {
         state.record(plan, t);
         for _ in 0..n_steps {
             state.capture();
-            for (c, instance) in instances.iter_mut().enumerate() {
-                state.push(&plan.pushes[c], instance)?;
-                drive(plan, c, instance, t, h)?;
-                instance.do_step(t, h)?;
-                state.fetch(&plan.final_fetch[c], instance)?;
-            }
-            // The connections apply only after every FMU has stepped.
-            for (link, &source) in links.iter().zip(&plan.final_source) {
-                state.connect(link, source);
+            if let Some(real) = &plan.real_jacobi {
+                for (step, instance) in real.steps.iter().zip(instances.iter_mut()) {
+                    if let Some((vrs, from)) = &step.set {
+                        instance.set_real(vrs, &state.connector_real[from.clone()])?;
+                    }
+                    instance.do_step(t, h)?;
+                    if let Some((vrs, into)) = &step.get {
+                        instance.get_real(vrs, &mut state.real[into.clone()])?;
+                    }
+                }
+                for &(slot, source) in &real.links {
+                    state.connector_real[slot] = state.real[source];
+                }
+            } else {
+                for (c, instance) in instances.iter_mut().enumerate() {
+                    state.push(&plan.pushes[c], instance)?;
+                    drive(plan, c, instance, t, h)?;
+                    instance.do_step(t, h)?;
+                    state.fetch(&plan.final_fetch[c], instance)?;
+                }
+                // The connections apply only after every FMU has stepped.
+                for (link, &source) in links.iter().zip(&plan.final_source) {
+                    state.connect(link, source);
+                }
             }
             t = clock.tick();
             state.record(plan, t);
@@ -241,6 +256,19 @@ impl Stepping<'_> {
     fn propagate(&mut self, t: f64, h: f64, keep_connectors: bool) -> Result<(), Error> {
         let (plan, links) = (self.plan, self.links);
         let (state, instances) = (&mut *self.state, &mut *self.instances);
+        if let (Some(calls), false) = (&plan.real_point, keep_connectors) {
+            for call in calls {
+                match call {
+                    RealCall::Get { comp, vrs, into } => {
+                        instances[*comp].get_real(vrs, &mut state.real[into.clone()])?
+                    }
+                    RealCall::Set { comp, vrs, from } => {
+                        instances[*comp].set_real(vrs, &state.real[from.clone()])?
+                    }
+                }
+            }
+            return Ok(());
+        }
         for action in &plan.point {
             match *action {
                 Action::Drive(c) => drive(plan, c, &mut instances[c], t, h)?,

@@ -2,6 +2,7 @@
 //! they live; made once per run, so a step compares no names.
 
 use std::collections::HashMap;
+use std::ops::Range;
 
 use crate::Error;
 use crate::model_description::Causality;
@@ -38,11 +39,53 @@ pub(super) enum Action {
     Drive(usize),
 }
 
+/// One FMI call of a Gauss-Seidel point whose every value read and set is a
+/// Real in consecutive slots: a read into, or a set from, a range of the
+/// values read.
+#[derive(Debug)]
+pub(super) enum RealCall {
+    Get {
+        comp: usize,
+        vrs: Vec<u32>,
+        into: Range<usize>,
+    },
+    Set {
+        comp: usize,
+        vrs: Vec<u32>,
+        from: Range<usize>,
+    },
+}
+
+/// One component's part of a Jacobi step whose sets and reads are Reals in
+/// consecutive slots: its inputs set from a range of the connector values,
+/// and its reads after its step into a range of the values read (None: no
+/// such call).
+#[derive(Debug)]
+pub(super) struct RealStep {
+    pub(super) set: Option<(Vec<u32>, Range<usize>)>,
+    pub(super) get: Option<(Vec<u32>, Range<usize>)>,
+}
+
+/// A Jacobi step as FMI calls and copies: per component its [`RealStep`], and
+/// per link (connector slot, slot of its source among the values read).
+#[derive(Debug)]
+pub(super) struct RealJacobi {
+    pub(super) steps: Vec<RealStep>,
+    pub(super) links: Vec<(usize, usize)>,
+}
+
 #[derive(Debug)]
 pub(super) struct Plan {
     pub(super) fetches: Vec<Fetch>,
     /// The Gauss-Seidel actions of a communication point.
     pub(super) point: Vec<Action>,
+    /// The same point as its FMI calls, where it reads and sets only Reals in
+    /// consecutive slots and drives no input (the paper's loop, and most):
+    /// walked without looking at kinds, gathers or drives.
+    pub(super) real_point: Option<Vec<RealCall>>,
+    /// A Jacobi step likewise, where every set, read and link is of Reals in
+    /// consecutive slots and no input is driven.
+    pub(super) real_jacobi: Option<RealJacobi>,
     /// Per component: everything it records or connects, read last.
     pub(super) final_fetch: Vec<Fetch>,
     /// Per component: its inputs from the connector values (Jacobi, and the
@@ -149,7 +192,7 @@ impl System {
                 layout.fetch(c, vars)
             })
             .collect();
-        let final_source = self
+        let final_source: Vec<usize> = self
             .links
             .iter()
             .map(|l| layout.slot_in(&final_fetch[l.src], l.src_var).1)
@@ -179,12 +222,20 @@ impl System {
             .iter()
             .map(|&(c, v)| format!("{}.{}", self.components[c].name, md(c).variables[v].name))
             .collect();
+        let point_pushes = self.pushes(|l, _| point.source[l]);
+        let pushes = self.pushes(|_, link| link.slot);
+        let real_jacobi = match drives.is_empty() {
+            true => real_jacobi(&pushes, &final_fetch, &self.links, &final_source),
+            false => None,
+        };
         Ok(Plan {
+            real_point: real_calls(&point.actions, &point.fetches, &point_pushes),
+            real_jacobi,
             fetches: point.fetches,
             point: point.actions,
             final_fetch,
-            pushes: self.pushes(|_, link| link.slot),
-            point_pushes: self.pushes(|l, _| point.source[l]),
+            pushes,
+            point_pushes,
             point_links: (0..n)
                 .map(|c| {
                     let into_c = self.links.iter().enumerate().filter(|(_, l)| l.dst == c);
@@ -447,4 +498,73 @@ impl System {
                 .collect(),
         }
     }
+}
+
+/// The FMI calls of a Gauss-Seidel point (`actions` over `fetches` and
+/// `pushes`), if each reads or sets Reals only, from consecutive slots, and
+/// none drives an input; else None.
+fn real_calls(actions: &[Action], fetches: &[Fetch], pushes: &[Push]) -> Option<Vec<RealCall>> {
+    let reals_only =
+        |vrs: &PerKind<Vec<u32>>| !vrs.real.is_empty() && vrs.int.is_empty() && vrs.bool.is_empty();
+    actions
+        .iter()
+        .map(|&action| match action {
+            Action::Drive(_) => None,
+            Action::Fetch(f) => {
+                let f = &fetches[f];
+                reals_only(&f.vrs).then(|| RealCall::Get {
+                    comp: f.comp,
+                    vrs: f.vrs.real.clone(),
+                    into: f.at.real..f.at.real + f.vrs.real.len(),
+                })
+            }
+            Action::Push(c) => match &pushes[c].from.real {
+                Gather::Run(from) if reals_only(&pushes[c].vrs) => Some(RealCall::Set {
+                    comp: c,
+                    vrs: pushes[c].vrs.real.clone(),
+                    from: from.clone(),
+                }),
+                _ => None,
+            },
+        })
+        .collect()
+}
+
+/// A Jacobi step as its FMI calls and copies (each component's `pushes` and
+/// `fetches`, the `links` with their sources), if every set, read and link is
+/// of Reals in consecutive slots; else None.
+fn real_jacobi(
+    pushes: &[Push],
+    fetches: &[Fetch],
+    links: &[Link],
+    sources: &[usize],
+) -> Option<RealJacobi> {
+    let reals_only = |vrs: &PerKind<Vec<u32>>| vrs.int.is_empty() && vrs.bool.is_empty();
+    if links.iter().any(|l| l.kind != Kind::Real) {
+        return None;
+    }
+    let steps = pushes
+        .iter()
+        .zip(fetches)
+        .map(|(p, f)| {
+            if !(reals_only(&p.vrs) && reals_only(&f.vrs)) {
+                return None;
+            }
+            let set = match &p.from.real {
+                _ if p.vrs.real.is_empty() => None,
+                Gather::Run(from) => Some((p.vrs.real.clone(), from.clone())),
+                Gather::Each(_) => return None,
+            };
+            let at = f.at.real;
+            let get =
+                (!f.vrs.real.is_empty()).then(|| (f.vrs.real.clone(), at..at + f.vrs.real.len()));
+            Some(RealStep { set, get })
+        })
+        .collect::<Option<_>>()?;
+    let links = links
+        .iter()
+        .zip(sources)
+        .map(|(l, &s)| (l.slot, s))
+        .collect();
+    Some(RealJacobi { steps, links })
 }
