@@ -256,7 +256,8 @@ impl Stepping<'_> {
     fn propagate(&mut self, t: f64, h: f64, keep_connectors: bool) -> Result<(), Error> {
         let (plan, links) = (self.plan, self.links);
         let (state, instances) = (&mut *self.state, &mut *self.instances);
-        if let (Some(calls), false) = (&plan.real_point, keep_connectors) {
+        // The list of calls keeps no connector values: a capturing run walks the actions.
+        if !keep_connectors && let Some(calls) = &plan.real_point {
             for call in calls {
                 match call {
                     RealCall::Get { comp, vrs, into } => {
