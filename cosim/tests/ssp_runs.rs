@@ -4,7 +4,7 @@
 //! component and the variable. (Bit-identity with the fmpy master is
 //! tests/test_native_master.py.)
 
-use std::io::{Read, Write};
+use std::io::{Cursor, Read, Seek, Write};
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicUsize, Ordering as AtomicOrdering};
 
@@ -23,17 +23,17 @@ fn dist_ssp() -> PathBuf {
     path
 }
 
-/// A copy of the project's SSP with `edit` applied to the text of one entry
-/// (and entries named in `drop` left out).
-fn edited_ssp(entry: &str, edit: impl Fn(String) -> String, drop: &[&str]) -> PathBuf {
-    static COUNT: AtomicUsize = AtomicUsize::new(0);
-    let mut archive = zip::ZipArchive::new(std::fs::File::open(dist_ssp()).unwrap()).unwrap();
-    let out = std::env::temp_dir().join(format!(
-        "cosim-test-{}-{}.ssp",
-        std::process::id(),
-        COUNT.fetch_add(1, AtomicOrdering::Relaxed)
-    ));
-    let mut writer = zip::ZipWriter::new(std::fs::File::create(&out).unwrap());
+/// The zip archive `from` written to `to` with `edit` applied to the bytes of
+/// `entry` (and entries named in `drop` left out).
+fn rezipped<W: Write + Seek>(
+    from: impl Read + Seek,
+    to: W,
+    entry: &str,
+    edit: impl Fn(Vec<u8>) -> Vec<u8>,
+    drop: &[&str],
+) -> W {
+    let mut archive = zip::ZipArchive::new(from).unwrap();
+    let mut writer = zip::ZipWriter::new(to);
     for i in 0..archive.len() {
         let mut file = archive.by_index(i).unwrap();
         let name = file.name().to_owned();
@@ -43,15 +43,41 @@ fn edited_ssp(entry: &str, edit: impl Fn(String) -> String, drop: &[&str]) -> Pa
         let mut bytes = Vec::new();
         file.read_to_end(&mut bytes).unwrap();
         if name == entry {
-            bytes = edit(String::from_utf8(bytes).unwrap()).into_bytes();
+            bytes = edit(bytes);
         }
         writer
             .start_file(name, zip::write::SimpleFileOptions::default())
             .unwrap();
         writer.write_all(&bytes).unwrap();
     }
-    writer.finish().unwrap();
+    writer.finish().unwrap()
+}
+
+/// A copy of the project's SSP, in the temporary directory, with `edit` applied
+/// to the bytes of one entry (and entries named in `drop` left out).
+fn edited_ssp_bytes(entry: &str, edit: impl Fn(Vec<u8>) -> Vec<u8>, drop: &[&str]) -> PathBuf {
+    static COUNT: AtomicUsize = AtomicUsize::new(0);
+    let out = std::env::temp_dir().join(format!(
+        "cosim-test-{}-{}.ssp",
+        std::process::id(),
+        COUNT.fetch_add(1, AtomicOrdering::Relaxed)
+    ));
+    let from = std::fs::File::open(dist_ssp()).unwrap();
+    rezipped(
+        from,
+        std::fs::File::create(&out).unwrap(),
+        entry,
+        edit,
+        drop,
+    );
     out
+}
+
+/// A copy of the project's SSP with `edit` applied to the text of one entry
+/// (and entries named in `drop` left out).
+fn edited_ssp(entry: &str, edit: impl Fn(String) -> String, drop: &[&str]) -> PathBuf {
+    let text = |bytes: Vec<u8>| edit(String::from_utf8(bytes).unwrap()).into_bytes();
+    edited_ssp_bytes(entry, text, drop)
 }
 
 /// The project's SSP with its SystemStructure.ssd edited (and the entries in
@@ -139,6 +165,9 @@ fn gauss_seidel_has_no_extra_delay_and_jacobi_starts_with_zero_connectors() {
 
 /// Recording a few variables reads less (in Gauss-Seidel the plant's states
 /// only once per point) but gives the same values as recording every output.
+/// The few, all Reals, run as the lists of FMI calls, and every output (the
+/// controller's include Integers) as the general walk: this holds the lists to
+/// the walk bit for bit, in every ordering.
 #[test]
 fn recording_fewer_variables_changes_no_value() {
     let system = System::from_ssp(&dist_ssp()).unwrap();
@@ -246,6 +275,60 @@ fn values_read_at_the_end_are_the_last_recorded_ones() {
         message.contains("controller.effort") && message.contains("at the end"),
         "{message}"
     );
+}
+
+/// The project's SSP whose plant declares one more variable, a String
+/// calculated parameter `label` (no FMU of the project has a String variable).
+fn ssp_with_a_string_variable() -> PathBuf {
+    let label = |bytes: Vec<u8>| {
+        let text = String::from_utf8(bytes).unwrap();
+        assert!(text.contains("  </ModelVariables>"));
+        let variable = "    <ScalarVariable name=\"label\" valueReference=\"999999\" \
+                        causality=\"calculatedParameter\" variability=\"fixed\">\n      \
+                        <String/>\n    </ScalarVariable>\n  </ModelVariables>";
+        text.replace("  </ModelVariables>", variable).into_bytes()
+    };
+    let plant = |fmu: Vec<u8>| {
+        let to = Cursor::new(Vec::new());
+        rezipped(Cursor::new(fmu), to, "modelDescription.xml", label, &[]).into_inner()
+    };
+    edited_ssp_bytes("resources/RotaryInvertedPendulum.fmu", plant, &[])
+}
+
+/// A String variable named to be recorded, read after initialization or read
+/// at the end is refused before the run, naming it; the default list of
+/// values read after initialization leaves it out, and the run goes on.
+#[test]
+fn a_string_variable_is_refused_wherever_a_run_would_read_it() {
+    let ssp = ssp_with_a_string_variable();
+    let loaded = System::from_ssp(&ssp);
+    std::fs::remove_file(&ssp).ok();
+    let system = loaded.unwrap();
+    let label = || vec!["plant.label".to_owned()];
+    let refusal = |edit: &dyn Fn(&mut RunSettings), what: &str| {
+        let mut chosen = settings(Ordering::GaussSeidel, 0.01);
+        edit(&mut chosen);
+        let message = system.run(&chosen).unwrap_err().to_string();
+        let expected = format!("plant.label: String variables cannot be {what}");
+        assert!(message.contains(&expected), "{message}");
+    };
+    refusal(&|s| s.record = Some(label()), "recorded");
+    refusal(
+        &|s| s.after_init = Some(label()),
+        "read after initialization",
+    );
+    refusal(&|s| s.at_end = label(), "read at the end");
+    let run = system.run(&settings(Ordering::GaussSeidel, 0.01)).unwrap();
+    let plain = System::from_ssp(&dist_ssp()).unwrap();
+    let expected = plain.run(&settings(Ordering::GaussSeidel, 0.01)).unwrap();
+    let names = |run: &cosim::Run| -> Vec<String> {
+        run.after_init
+            .iter()
+            .map(|(name, _)| name.clone())
+            .collect()
+    };
+    assert!(!names(&expected).is_empty());
+    assert_eq!(names(&run), names(&expected));
 }
 
 /// Each FMU stepped alone with its inputs replayed does the coupled run's

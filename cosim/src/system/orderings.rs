@@ -6,10 +6,10 @@ use crate::{Error, Value};
 
 use super::System;
 use super::connections::{Link, Typed};
-use super::plan::{Action, Plan, RealCall};
+use super::plan::{Action, Once, Plan, RealCall};
 use super::results::{Failure, Run};
 use super::settings::{Ordering, RunSettings};
-use super::state::{Inputs, Kind, State, kind_of};
+use super::state::{Inputs, Kind, State};
 
 impl System {
     /// Run once. The FMUs are instantiated afresh (the extracted files are
@@ -139,36 +139,33 @@ impl System {
         }
     }
 
-    /// The variables `vars` (component, variable) read once, named
-    /// `component.variable` (a String variable is left out).
+    /// The variables `vars` read once, named `component.variable`.
     fn read_once(
         &self,
-        vars: &[(usize, usize)],
+        vars: &[Once],
         instances: &mut [Instance],
     ) -> Result<Vec<(String, Value)>, Error> {
         let mut values = Vec::with_capacity(vars.len());
-        for &(c, v) in vars {
-            let var = &self.components[c].fmu.model_description.variables[v];
-            let vr = [var.value_reference];
-            let value = match kind_of(var.var_type) {
-                Some(Kind::Real) => {
+        for var in vars {
+            let (instance, vr) = (&mut instances[var.comp], [var.vr]);
+            let value = match var.kind {
+                Kind::Real => {
                     let mut x = [0.0];
-                    instances[c].get_real(&vr, &mut x)?;
+                    instance.get_real(&vr, &mut x)?;
                     Value::Real(x[0])
                 }
-                Some(Kind::Int) => {
+                Kind::Int => {
                     let mut x = [0];
-                    instances[c].get_integer(&vr, &mut x)?;
+                    instance.get_integer(&vr, &mut x)?;
                     Value::Integer(x[0].into())
                 }
-                Some(Kind::Bool) => {
+                Kind::Bool => {
                     let mut x = [0];
-                    instances[c].get_boolean(&vr, &mut x)?;
+                    instance.get_boolean(&vr, &mut x)?;
                     Value::Boolean(x[0] != 0)
                 }
-                None => continue,
             };
-            values.push((format!("{}.{}", self.components[c].name, var.name), value));
+            values.push((var.name.clone(), value));
         }
         Ok(values)
     }

@@ -39,6 +39,17 @@ pub(super) enum Action {
     Drive(usize),
 }
 
+/// A variable read once (after initialization, or after the last step),
+/// resolved when the run is planned: a run compares no names.
+#[derive(Debug)]
+pub(super) struct Once {
+    pub(super) comp: usize,
+    pub(super) vr: u32,
+    pub(super) kind: Kind,
+    /// `component.variable`, as the run reports it.
+    pub(super) name: String,
+}
+
 /// One FMI call of a Gauss-Seidel point whose every value read and set is a
 /// Real in consecutive slots: a read into, or a set from, a range of the
 /// values read.
@@ -108,8 +119,8 @@ pub(super) struct Plan {
     pub(super) record_final: Vec<(Kind, usize)>,
     pub(super) record_component: Vec<usize>,
     pub(super) columns: Vec<String>,
-    pub(super) after_init: Vec<(usize, usize)>,
-    pub(super) at_end: Vec<(usize, usize)>,
+    pub(super) after_init: Vec<Once>,
+    pub(super) at_end: Vec<Once>,
     pub(super) slots: PerKind<usize>,
     /// The step inputs, resolved.
     pub(super) drives: Vec<Drive>,
@@ -253,7 +264,7 @@ impl System {
             record_component: record_order.iter().map(|&(c, _)| c).collect(),
             columns,
             after_init: self.read_after_init(settings)?,
-            at_end: self.read_at_end(settings)?,
+            at_end: self.once_each(&settings.at_end, "read at the end")?,
             slots: layout.slots,
             drives,
         })
@@ -277,12 +288,7 @@ impl System {
         };
         let mut order = Vec::new();
         for name in names {
-            let (c, v) = self.locate(name, "recorded variable")?;
-            if kind_of(md(c).variables[v].var_type).is_none() {
-                return Err(Error::Settings(format!(
-                    "{name}: String variables cannot be recorded"
-                )));
-            }
+            let (c, v, _) = self.locate_number(name, "recorded")?;
             if !order.contains(&(c, v)) {
                 order.push((c, v));
             }
@@ -457,46 +463,59 @@ impl System {
             .collect()
     }
 
-    /// The variables read once after the last step (a String is refused: the
-    /// run's values are numbers).
-    fn read_at_end(&self, settings: &RunSettings) -> Result<Vec<(usize, usize)>, Error> {
-        let md = |c: usize| &self.components[c].fmu.model_description;
-        settings
-            .at_end
+    /// The variable `name` and its kind, read or recorded as `what`; a String
+    /// is refused: a run's values are numbers.
+    fn locate_number(&self, name: &str, what: &str) -> Result<(usize, usize, Kind), Error> {
+        let (c, v) = self.locate(name, &format!("variable {what}"))?;
+        let var = &self.components[c].fmu.model_description.variables[v];
+        match kind_of(var.var_type) {
+            Some(kind) => Ok((c, v, kind)),
+            None => Err(Error::Settings(format!(
+                "{name}: String variables cannot be {what}"
+            ))),
+        }
+    }
+
+    /// The variable `v` of component `c`, of `kind`, read once.
+    fn once(&self, c: usize, v: usize, kind: Kind) -> Once {
+        let component = &self.components[c];
+        let var = &component.fmu.model_description.variables[v];
+        Once {
+            comp: c,
+            vr: var.value_reference,
+            kind,
+            name: format!("{}.{}", component.name, var.name),
+        }
+    }
+
+    /// The variables named in `names`, read once as `what`.
+    fn once_each(&self, names: &[String], what: &str) -> Result<Vec<Once>, Error> {
+        names
             .iter()
             .map(|name| {
-                let (c, v) = self.locate(name, "variable read at the end")?;
-                match kind_of(md(c).variables[v].var_type) {
-                    Some(_) => Ok((c, v)),
-                    None => Err(Error::Settings(format!(
-                        "{name}: String variables cannot be read at the end"
-                    ))),
-                }
+                let (c, v, kind) = self.locate_number(name, what)?;
+                Ok(self.once(c, v, kind))
             })
             .collect()
     }
 
     /// The variables read once after initialization: every calculated
-    /// parameter, or the settings' own list.
-    fn read_after_init(&self, settings: &RunSettings) -> Result<Vec<(usize, usize)>, Error> {
-        match &settings.after_init {
-            None => Ok((0..self.components.len())
+    /// parameter that is a number, or the settings' own list.
+    fn read_after_init(&self, settings: &RunSettings) -> Result<Vec<Once>, Error> {
+        let Some(names) = &settings.after_init else {
+            return Ok((0..self.components.len())
                 .flat_map(|c| {
-                    self.components[c]
-                        .fmu
-                        .model_description
-                        .variables
+                    let variables = &self.components[c].fmu.model_description.variables;
+                    variables
                         .iter()
                         .enumerate()
-                        .filter(|(_, v)| v.causality == Causality::CalculatedParameter)
-                        .map(move |(v, _)| (c, v))
+                        .filter(|(_, var)| var.causality == Causality::CalculatedParameter)
+                        .filter_map(move |(v, var)| Some((c, v, kind_of(var.var_type)?)))
                 })
-                .collect()),
-            Some(names) => names
-                .iter()
-                .map(|name| self.locate(name, "variable read after initialization"))
-                .collect(),
-        }
+                .map(|(c, v, kind)| self.once(c, v, kind))
+                .collect());
+        };
+        self.once_each(names, "read after initialization")
     }
 }
 
@@ -504,8 +523,8 @@ impl System {
 /// `pushes`), if each reads or sets Reals only, from consecutive slots, and
 /// none drives an input; else None.
 fn real_calls(actions: &[Action], fetches: &[Fetch], pushes: &[Push]) -> Option<Vec<RealCall>> {
-    let reals_only =
-        |vrs: &PerKind<Vec<u32>>| !vrs.real.is_empty() && vrs.int.is_empty() && vrs.bool.is_empty();
+    // An empty call has no list entry: the point then takes the general walk.
+    let reals_only = |vrs: &PerKind<Vec<u32>>| vrs.reals_only() && !vrs.real.is_empty();
     actions
         .iter()
         .map(|&action| match action {
@@ -539,7 +558,6 @@ fn real_jacobi(
     links: &[Link],
     sources: &[usize],
 ) -> Option<RealJacobi> {
-    let reals_only = |vrs: &PerKind<Vec<u32>>| vrs.int.is_empty() && vrs.bool.is_empty();
     if links.iter().any(|l| l.kind != Kind::Real) {
         return None;
     }
@@ -547,7 +565,8 @@ fn real_jacobi(
         .iter()
         .zip(fetches)
         .map(|(p, f)| {
-            if !(reals_only(&p.vrs) && reals_only(&f.vrs)) {
+            // An empty set or read is left out of the component's step.
+            if !(p.vrs.reals_only() && f.vrs.reals_only()) {
                 return None;
             }
             let set = match &p.from.real {
@@ -568,3 +587,4 @@ fn real_jacobi(
         .collect();
     Some(RealJacobi { steps, links })
 }
+

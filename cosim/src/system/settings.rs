@@ -59,10 +59,12 @@ pub struct RunSettings {
     pub ordering: Ordering,
     /// Applied after the system's own (the SSP's parameter sets), in order.
     pub parameters: Vec<Parameter>,
-    /// `component.variable` names to record; None: every output.
+    /// `component.variable` names to record; None: every output. Here and
+    /// in the two lists below, a String variable is refused (a run's values
+    /// are numbers).
     pub record: Option<Vec<String>>,
     /// `component.variable` names read once after initialization; None:
-    /// every calculated parameter.
+    /// every calculated parameter that is a number.
     pub after_init: Option<Vec<String>>,
     /// `component.variable` names read once after the last step: the values
     /// the run ends with, without recording them at every point.

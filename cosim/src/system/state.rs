@@ -49,6 +49,13 @@ impl<T> IndexMut<Kind> for PerKind<T> {
     }
 }
 
+impl<T> PerKind<Vec<T>> {
+    /// Whether there are no Integers and no Booleans (Reals or nothing).
+    pub(super) fn reals_only(&self) -> bool {
+        self.int.is_empty() && self.bool.is_empty()
+    }
+}
+
 /// Slots of a buffer that one set or one recorded row takes its values
 /// from: consecutive ones (the usual case, as the reads lay them out) are a
 /// slice of the buffer as it is, others are gathered.
