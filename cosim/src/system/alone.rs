@@ -274,17 +274,8 @@ fn row<T>(values: &[T], width: usize, k: usize) -> &[T] {
 
 #[cfg(test)]
 mod tests {
-    use std::path::Path;
-
     use super::super::state::Inputs;
-    use super::super::{Ordering, RunSettings, System};
-
-    /// The paper's loop as `./scripts/build` packs it.
-    fn paper_loop() -> System {
-        let ssp =
-            Path::new(env!("CARGO_MANIFEST_DIR")).join("../dist/RotaryInvertedPendulumLoop.ssp");
-        System::from_ssp(&ssp).unwrap_or_else(|e| panic!("{e} (run ./scripts/build first)"))
-    }
+    use super::super::{Ordering, RunSettings, paper_loop};
 
     /// Stepped alone from an input the coupled run did not give it, the plant
     /// goes another way: with reads, the first state it reads that differs

@@ -184,3 +184,10 @@ impl System {
         Ok((c, v))
     }
 }
+
+/// The paper's loop as `./scripts/build` packs it, for the unit tests.
+#[cfg(test)]
+fn paper_loop() -> System {
+    let ssp = Path::new(env!("CARGO_MANIFEST_DIR")).join("../dist/RotaryInvertedPendulumLoop.ssp");
+    System::from_ssp(&ssp).unwrap_or_else(|e| panic!("{e} (run ./scripts/build first)"))
+}

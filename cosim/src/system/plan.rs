@@ -588,3 +588,37 @@ fn real_jacobi(
     Some(RealJacobi { steps, links })
 }
 
+#[cfg(test)]
+mod tests {
+    use super::super::{Ordering, RunSettings, StepInput, paper_loop};
+
+    /// The paper's loop, recording what a sweep records, is planned as its
+    /// lists of FMI calls: a Gauss-Seidel point and a Jacobi step (the fast
+    /// paths `python -m rip.instruction_bench` counts). Recording every output
+    /// (the controller's include Integers), or with a set-point step (which
+    /// drives an input), it takes the general walk.
+    #[test]
+    fn the_paper_loop_runs_as_its_lists_of_calls() {
+        let system = paper_loop();
+        let mut settings = RunSettings::new(0.0, 1.0, 1e-3, Ordering::GaussSeidel);
+        settings.record = Some(crate::batch::SIGNALS.map(String::from).to_vec());
+        let plan = system.plan(&settings).unwrap();
+        let calls = plan.real_point.as_ref().expect("a list of calls");
+        // the plant read, the controller set and read, the plant set
+        assert_eq!(calls.len(), 4, "{calls:?}");
+        assert!(plan.real_jacobi.is_some());
+        let mut every = settings.clone();
+        every.record = None;
+        let mut stepped = settings;
+        stepped.step_inputs = vec![StepInput {
+            variable: "controller.theta1_ref".into(),
+            before: 0.0,
+            after: 0.2,
+            at: 0.5,
+        }];
+        for settings in [every, stepped] {
+            let plan = system.plan(&settings).unwrap();
+            assert!(plan.real_point.is_none() && plan.real_jacobi.is_none());
+        }
+    }
+}
