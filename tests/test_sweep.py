@@ -59,6 +59,16 @@ def test_local_cluster_sweep_equals_the_runs_one_by_one(swept):
             assert row[name] == value or (np.isnan(row[name]) and np.isnan(value)), name
 
 
+def test_rows_come_back_in_the_points_order_whatever_order_the_batches_end_in():
+    """The first batch is the longest run: the others end before it, and its row stays first."""
+    stop_times = [200.0, 0.01, 0.01, 0.01, 0.01]
+    points = [{"design": "dlqr", "stop_time": t, "meta.label": f"p{i}"} for i, t in enumerate(stop_times)]
+    table = rs.sweep(points, engine="native", n_workers=2, batch_size=1, progress=False, threads=1)
+    assert list(table["meta.label"]) == [p["meta.label"] for p in points]
+    assert list(table["stop_time"]) == stop_times
+    assert (table["status"] == "ok").all()
+
+
 def test_sweep_rows_differ_where_the_points_differ(swept):
     """Not one run copied into every row: the swept parameters change what was measured."""
     ok = swept[swept["status"] == "ok"]

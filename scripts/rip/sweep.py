@@ -245,6 +245,7 @@ def sweep(points, engine=None, scheduler=None, client=None, n_workers=DEFAULT_WO
                          threads=threads)
 
     import pandas as pd
+    from dask.distributed import as_completed
     from dask.distributed import progress as progress_bar
 
     workers = max(1, len(client.scheduler_info(n_workers=-1)["workers"]))
@@ -254,7 +255,13 @@ def sweep(points, engine=None, scheduler=None, client=None, n_workers=DEFAULT_WO
     if progress and sys.stdout.isatty():
         progress_bar(futures)
         print()
-    rows = [row for batch in client.gather(futures) for row in batch]
+    # Each batch's rows are fetched as soon as it is done, while the others run: a gather of all
+    # would wait for the last and then fetch every batch (60 to 100 ms per 2,000 runs here).
+    position = {future.key: i for i, future in enumerate(futures)}
+    done = [None] * len(futures)
+    for future, batch in as_completed(futures, with_results=True):
+        done[position[future.key]] = batch
+    rows = [row for batch in done for row in batch]
     table = pd.DataFrame(rows)
     table.insert(0, "run", np.arange(len(table)))
     return table
