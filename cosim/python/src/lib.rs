@@ -246,9 +246,10 @@ impl System {
 
     /// One run; parameters [(component, variable, value)] apply after the
     /// SSP's. record: names to record (None: every output); after_init: names
-    /// read after initialization (None: every calculated parameter); at_end:
-    /// names read once after the last step (the values the run ends with, in
-    /// `at_end`, without a column each); step_inputs: [(component.variable, before, after, at)], Real inputs the
+    /// read after initialization (None: every calculated parameter that is a
+    /// number); at_end: names read once after the last step (the values the
+    /// run ends with, in `at_end`, without a column each); a String variable
+    /// in any of the three is refused; step_inputs: [(component.variable, before, after, at)], Real inputs the
     /// master sets at every point (a set-point step: `after` from the first
     /// point t >= at). Raises StepError (with .partial) when an FMU call stops
     /// the run.
