@@ -69,6 +69,11 @@ def test_rows_come_back_in_the_points_order_whatever_order_the_batches_end_in():
     assert (table["status"] == "ok").all()
 
 
+def test_threads_are_refused_for_the_fmpy_engine_which_would_not_use_them():
+    with pytest.raises(ValueError, match="threads 2: the fmpy engine runs a task's points one after the other"):
+        rs.sweep(POINTS[:1], engine="fmpy", threads=2, progress=False)
+
+
 def test_sweep_rows_differ_where_the_points_differ(swept):
     """Not one run copied into every row: the swept parameters change what was measured."""
     ok = swept[swept["status"] == "ok"]
@@ -187,6 +192,7 @@ def test_design_space_refuses_design_and_a_bad_scale(tmp_path, capsys, scale):
     (["--stop-time", "inf"], "--stop-time inf: stop_time = inf: must be a finite number of seconds"),
     (["--stop-time", "0.0105"], "--stop-time 0.0105: stop_time - start_time = 0.0105 is not a multiple of step"),
     (["--threads", "0"], "argument --threads: '0': a task runs on at least 1 thread"),
+    (["--engine", "fmpy", "--threads", "2"], "--threads 2: the fmpy engine runs a task's points one after the other"),
 ])
 def test_the_sweep_benchmark_refuses_bad_options_before_it_runs(capsys, argv, message):
     with pytest.raises(SystemExit) as e:
@@ -216,6 +222,14 @@ def test_the_sweep_benchmark_measures_its_bound_before_and_after_and_says_if_it_
         assert "warning" not in out, out
     else:
         assert f"warning: the FMUs alone ran {warned} after the sweep than before it" in out, out
+
+
+def test_the_sweep_benchmark_on_fmpy_says_it_has_no_bound_and_why(capsys):
+    assert rs.main(["--runs", "2", "--stop-time", "0.01", "--engine", "fmpy"]) == 0
+    out = capsys.readouterr().out
+    assert "fmpy engine" in out and "x 1 threads" in out, out
+    assert "no FMUs-alone bound: it is measured with the native engine's FMUs alone" in out, out
+    assert "of that bound" not in out, out
 
 
 def test_a_sweep_in_rounds_bounds_each_round_by_the_measurements_around_it(monkeypatch, capsys):

@@ -225,7 +225,8 @@ def sweep(points, engine=None, scheduler=None, client=None, n_workers=DEFAULT_WO
     progress: show dask.distributed's progress bar while the tasks run, when standard output is
       a terminal (in a log file its redrawing would be thousands of lines).
     threads: native runs at once in each task (None: the cores of this machine shared among the
-      workers of a LocalCluster here, 1 on a scheduler's); the rows are the same bits.
+      workers of a LocalCluster here, 1 on a scheduler's); the rows are the same bits. The fmpy
+      engine runs a task's points one after the other: more than 1 is refused.
     """
     points = [dict(p) for p in points]
     for p in points:
@@ -237,8 +238,11 @@ def sweep(points, engine=None, scheduler=None, client=None, n_workers=DEFAULT_WO
         raise ValueError("give scheduler or client, not both")
     if threads is not None and not (isinstance(threads, int) and threads >= 1):
         raise ValueError(f"threads {threads!r}: must be a whole number >= 1")
+    if engine == "fmpy" and threads not in (None, 1):
+        raise ValueError(f"threads {threads}: the fmpy engine runs a task's points one after the other "
+                         "(threads are the native engine's)")
     if client is None:
-        if threads is None and scheduler is None:
+        if threads is None and scheduler is None and engine == "native":
             threads = max(1, cores() // n_workers)
         with dask_client(scheduler, n_workers) as own:
             return sweep(points, engine=engine, client=own, batch_size=batch_size, progress=progress,
@@ -328,7 +332,8 @@ def benchmark(n_runs, engine=None, scheduler=None, n_workers=DEFAULT_WORKERS, st
     import pandas as pd
 
     rounds = batches(benchmark_points(n_runs, stop_time), ROUND_RUNS)
-    if threads is None and scheduler is None:
+    engine = engine or default_engine()
+    if threads is None and scheduler is None and engine == "native":
         threads = max(1, cores() // n_workers)
     timed, tables, measured = [], [], []
     with dask_client(scheduler, n_workers) as client:
@@ -395,10 +400,13 @@ def main(argv=None):
         p.error(f"--stop-time {args.stop_time:g}: {e}")
     if args.scheduler and any(a.split("=", 1)[0] == "--workers" for a in argv):
         p.error("--workers sizes the LocalCluster made here; with --scheduler its own workers run")
-    threads = args.threads or (1 if args.scheduler else max(1, cores() // args.workers))
+    engine = args.engine or default_engine()
+    if engine == "fmpy" and args.threads not in (None, 1):
+        p.error(f"--threads {args.threads}: the fmpy engine runs a task's points one after the other "
+                "(threads are the native engine's)")
+    threads = args.threads or (1 if args.scheduler or engine == "fmpy" else max(1, cores() // args.workers))
     # The bound is measured here, on this machine's cores, before the first round and after each:
     # a machine whose speed changes meanwhile shows it as the difference of two measurements.
-    engine = args.engine or default_engine()
     bounded = engine == "native" and not args.scheduler
     n = cores()
     try:
@@ -437,6 +445,10 @@ def main(argv=None):
             between = "after the sweep than before it" if len(sizes) == 1 else "after one round than before it"
             print(f"warning: the FMUs alone ran {moved} {between}: this machine's speed changed while it was "
                   "measured, and the percentage is uncertain by as much")
+    else:
+        why = ("the runs ran on the scheduler's workers, whose cores this machine cannot measure" if args.scheduler
+               else "it is measured with the native engine's FMUs alone, which the fmpy engine does not have")
+        print(f"no FMUs-alone bound: {why}")
     return 0
 
 if __name__ == "__main__":
