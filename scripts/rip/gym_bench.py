@@ -126,8 +126,10 @@ def main(argv=None):
     parser.add_argument("--envs", type=int, default=256, help="sub-environments of the vector figures (default 256)")
     parser.add_argument("--seconds", type=float, default=2.0, help="wall seconds per figure (default 2)")
     args = parser.parse_args(argv)
-    if args.envs < 1 or not args.seconds > 0:
-        parser.error("--envs must be at least 1 and --seconds positive")
+    if args.envs < 1:
+        parser.error(f"--envs {args.envs}: a vector environment has at least 1 sub-environment")
+    if not (math.isfinite(args.seconds) and args.seconds > 0):
+        parser.error(f"--seconds {args.seconds}: must be a finite number of seconds > 0 (each figure runs that long)")
     rng = np.random.default_rng(1)
     u_max = rip_gym.DEFAULT_U_MAX
     single_actions = rng.uniform(-u_max, u_max, (1000, 1))
