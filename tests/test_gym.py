@@ -223,11 +223,29 @@ def test_a_swing_up_episode_starts_hanging():
     assert terminated and abs(info["state"][0]) > math.pi
 
 
+def test_infinite_limits_end_an_episode_only_by_truncation():
+    """fall_angle = arm_limit = inf: the pendulum falls past the default fall_angle, and only
+    episode_time ends the episode."""
+    env = rip_gym.PendulumEnv(fall_angle=math.inf, arm_limit=math.inf, episode_time=0.5)
+    env.reset(seed=1)
+    for step in range(1, 51):
+        _, reward, terminated, truncated, info = env.step(np.array([6.0]))
+        assert not terminated and np.isfinite(reward)
+        if truncated:
+            break
+    assert truncated and step == 50  # 0.5 s of 10 ms control periods
+    assert abs(info["state"][1]) > 0.5  # beyond the default fall_angle
+
+
 @pytest.mark.parametrize("task, message", [
     (dict(task="walk"), "task 'walk'"),
     (dict(velocities="filtered"), "velocities 'filtered'"),
     (dict(control_period=0.0025), "whole multiple of physics_step"),
     (dict(control_period=-1.0), "control_period = -1.0"),
+    (dict(control_period=float("inf")), "control_period = inf: must be a positive finite number"),
+    (dict(alive_bonus=float("nan")), "alive_bonus = nan: must be a positive finite number"),
+    (dict(fall_angle=0.0), "fall_angle = 0.0: must be a positive number of rad"),
+    (dict(episode_time=float("inf")), "episode_time = inf: must be a finite time"),
     (dict(u_max=float("inf")), "u_max = inf"),
     (dict(q=(1, 2, 3)), "four weights"),
     (dict(randomize={"mass": 0.1}), "randomize mass: not a physical Real parameter"),
@@ -289,6 +307,8 @@ def test_the_ars_example_learns_to_balance():
 
 
 @pytest.mark.parametrize("argv, message", [(["--control-period", "0.0025"], "whole multiple of physics_step"),
+                                           (["--control-period", "inf"], "control_period = inf: must be a positive "
+                                                                         "finite number"),
                                            (["--rig", "qube"], "not a preset"),
                                            (["--iterations", "0"], "at least 1")])
 def test_the_ars_example_refuses_bad_options(argv, message, capsys):

@@ -69,16 +69,22 @@ class Task:
             raise ValueError(f"task {self.task!r}: must be one of {', '.join(TASKS)}")
         if self.velocities not in VELOCITIES:
             raise ValueError(f"velocities {self.velocities!r}: must be one of {', '.join(VELOCITIES)}")
-        for name in ("control_period", "physics_step", "alive_bonus", "r", "fall_angle", "arm_limit"):
+        for name in ("control_period", "physics_step", "alive_bonus", "r"):
             value = getattr(self, name)
-            if not (isinstance(value, (int, float)) and value > 0 and not math.isnan(value)):
-                raise ValueError(f"{name} = {value!r}: must be a positive number")
+            if not (isinstance(value, (int, float)) and value > 0 and math.isfinite(value)):
+                raise ValueError(f"{name} = {value!r}: must be a positive finite number")
+        for name in ("fall_angle", "arm_limit"):  # inf: no such termination
+            value = getattr(self, name)
+            if not (isinstance(value, (int, float)) and value > 0):
+                raise ValueError(f"{name} = {value!r}: must be a positive number of rad (inf: no limit)")
         steps = self.control_period / self.physics_step
         if abs(steps - round(steps)) > 1e-9 * steps or round(steps) < 1:
             raise ValueError(f"control_period = {self.control_period} s: must be a whole multiple of "
                              f"physics_step = {self.physics_step} s")
-        if self.episode_time is not None and not self.episode_time >= self.control_period:
-            raise ValueError(f"episode_time = {self.episode_time!r}: must be at least one control period")
+        if self.episode_time is not None and not (math.isfinite(self.episode_time)
+                                                  and self.episode_time >= self.control_period):
+            raise ValueError(f"episode_time = {self.episode_time!r}: must be a finite time of at least one "
+                             "control period")
         if self.u_max is not None and not (self.u_max > 0 and math.isfinite(self.u_max)):
             raise ValueError(f"u_max = {self.u_max!r}: must be a positive finite voltage")
         if len(self.q) != 4 or not all(w >= 0 and math.isfinite(w) for w in self.q):
