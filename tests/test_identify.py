@@ -180,6 +180,24 @@ def test_bad_files_get_a_clear_error_and_no_traceback(tmp_path, content, reason)
     assert done.returncode == 2 and reason in done.stderr and "Traceback" not in done.stderr, done.stderr
 
 
+@pytest.mark.parametrize("argv, message", [
+    (["--duration", "inf"], "duration = inf: must be a finite number of s > 0"),
+    (["--duration", "-1"], "duration = -1.0: must be a finite number of s > 0"),
+    (["--rate", "0"], "rate = 0.0: must be a finite number of Hz > 0"),
+    (["--rate", "nan"], "rate = nan: must be a finite number of Hz > 0"),
+    (["--duration", "0.01"], "duration = 0.01 s at rate = 20 Hz: 1 samples, must be 2 to 1e+07"),
+    (["--duration", "1e9", "--rate", "1e9"], "samples, must be 2 to 1e+07"),
+    (["--square", "1", "0"], "--square 1 0: the PERIOD must be a finite number of s > 0"),
+])
+def test_a_synthetic_run_of_no_length_or_of_no_end_is_refused_naming_the_option(tmp_path, capsys, argv, message):
+    out = tmp_path / "run.csv"
+    try:
+        status = identify.main(["synthesize", *argv, "--out", str(out)])
+    except SystemExit as e:
+        status = e.code
+    assert status == 2 and message in capsys.readouterr().err and not out.exists()
+
+
 def test_a_missing_mapped_column_names_the_close_ones(tmp_path):
     path = tmp_path / "run.csv"
     path.write_text("time,theta_arm\n0,0\n0.1,0\n0.2,0\n")

@@ -619,6 +619,10 @@ def lag1(x):
 # Synthetic measurements (the tests' data and the README's example)
 
 
+# The longest synthetic run (a week at 20 Hz): each sample is held in memory several times over.
+MAX_SAMPLES = 10**7
+
+
 def synthesize(duration=40.0, rate=20.0, rig=None, plant_parameters=None, voltage=None, x0=(0.0, 0.0, 0.0, 0.0),
                seed=1, engine="native", plant_fmu=PLANT_FMU, times=None):
     """A measured run made with the hardware-true plant: the encoders and noise of plant_parameters
@@ -626,7 +630,14 @@ def synthesize(duration=40.0, rate=20.0, rig=None, plant_parameters=None, voltag
     between the samples. Returns a Measurement of the measured angles (theta1_meas, theta2_meas)
     and the applied voltage."""
     if times is None:
-        times = np.arange(int(round(duration * rate)) + 1) / rate
+        for name, value, unit in (("duration", duration, "s"), ("rate", rate, "Hz")):
+            if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
+                raise ValueError(f"{name} = {value!r}: must be a finite number of {unit} > 0")
+        samples = int(round(duration * rate)) + 1
+        if not 2 <= samples <= MAX_SAMPLES:
+            raise ValueError(f"duration = {duration:g} s at rate = {rate:g} Hz: {samples} samples, must be 2 to "
+                             f"{MAX_SAMPLES:.0e}")
+        times = np.arange(samples) / rate
     times = np.asarray(times, dtype=float)
     u = np.zeros_like(times) if voltage is None else np.array([float(voltage(t)) for t in times])
     p = _plant_base(rig, plant_parameters)
@@ -740,6 +751,8 @@ def main(argv):
             voltage = None
             if args.square:
                 volts, period = args.square
+                if not (math.isfinite(period) and period > 0):
+                    parser.error(f"--square {volts:g} {period:g}: the PERIOD must be a finite number of s > 0")
                 voltage = lambda t: volts if (t % period) < period / 2 else -volts  # noqa: E731
             m = synthesize(args.duration, args.rate, args.rig, plant, voltage, args.x0, args.seed, args.engine)
             path = write_csv(m, args.out)
