@@ -184,3 +184,15 @@ def test_ssp_without_parameter_set_runs_the_fmu_defaults_which_are_the_papers(ss
     n = len(defaults)
     for name in defaults.dtype.names:
         np.testing.assert_array_equal(defaults[name], ssp_run[name][:n], err_msg=name)
+
+
+@pytest.mark.parametrize("argv, message", [
+    (["--reference", "x.fmu"], "--reference is the arm reference FMU of the tracking loop: give --tracking too"),
+    (["--plant", "missing.fmu"], "--plant missing.fmu: no such file"),
+    (["--tracking", "--reference", "missing.fmu"], "--reference missing.fmu: no such file"),
+])
+def test_the_command_line_refuses_an_option_it_would_not_use_and_a_missing_fmu(tmp_path, capsys, argv, message):
+    out = tmp_path / "loop.ssp"
+    with pytest.raises(SystemExit) as e:
+        ssp.main([*argv, "--out", str(out)])
+    assert e.value.code == 2 and message in capsys.readouterr().err and not out.exists()

@@ -27,6 +27,7 @@ ParameterBindings, so pass them:
 
 import argparse
 import io
+import sys
 import zipfile
 from pathlib import Path
 
@@ -293,7 +294,14 @@ def main(argv=None):
                         help="the three-FMU tracking loop (reference -> controller theta1_ref)")
     parser.add_argument("--out", default=None, type=Path,
                         help=f"SSP to write (default: {SSP} or, with --tracking, {TRACKING_SSP})")
+    argv = sys.argv[1:] if argv is None else list(argv)
     args = parser.parse_args(argv)
+    if not args.tracking and any(a.split("=", 1)[0] == "--reference" for a in argv):
+        parser.error("--reference is the arm reference FMU of the tracking loop: give --tracking too")
+    fmus = [("--plant", args.plant), ("--controller", args.controller)]
+    for option, path in fmus + ([("--reference", args.reference)] if args.tracking else []):
+        if not Path(path).is_file():
+            parser.error(f"{option} {path}: no such file (the built FMUs are in dist/: ./scripts/build)")
     out = args.out or (TRACKING_SSP if args.tracking else SSP)
     out = write(out, args.plant, args.controller, reference_fmu=args.reference if args.tracking else None).resolve()
     print(f"wrote {out.relative_to(ROOT) if out.is_relative_to(ROOT) else out}")
