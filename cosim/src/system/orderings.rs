@@ -104,7 +104,7 @@ impl System {
         for c in 0..self.components.len() {
             instances.push(self.start(c, settings, parameters)?);
         }
-        let after_init = self.read_once(&plan.after_init, instances)?;
+        let after_init = read_once(&plan.after_init, instances)?;
         let mut state = State::new(plan, &self.links, n_steps);
         if capture {
             state.inputs = Some(Inputs::default());
@@ -119,7 +119,7 @@ impl System {
             Ordering::GaussSeidel => stepping.gauss_seidel(settings, n_steps),
             Ordering::Jacobi | Ordering::JacobiIvp => stepping.jacobi(settings, n_steps),
         };
-        let outcome = outcome.and_then(|()| self.read_once(&plan.at_end, instances));
+        let outcome = outcome.and_then(|()| read_once(&plan.at_end, instances));
         let mut run = Run {
             recording: state.recording,
             after_init,
@@ -138,37 +138,33 @@ impl System {
             }),
         }
     }
+}
 
-    /// The variables `vars` read once, named `component.variable`.
-    fn read_once(
-        &self,
-        vars: &[Once],
-        instances: &mut [Instance],
-    ) -> Result<Vec<(String, Value)>, Error> {
-        let mut values = Vec::with_capacity(vars.len());
-        for var in vars {
-            let (instance, vr) = (&mut instances[var.comp], [var.vr]);
-            let value = match var.kind {
-                Kind::Real => {
-                    let mut x = [0.0];
-                    instance.get_real(&vr, &mut x)?;
-                    Value::Real(x[0])
-                }
-                Kind::Int => {
-                    let mut x = [0];
-                    instance.get_integer(&vr, &mut x)?;
-                    Value::Integer(x[0].into())
-                }
-                Kind::Bool => {
-                    let mut x = [0];
-                    instance.get_boolean(&vr, &mut x)?;
-                    Value::Boolean(x[0] != 0)
-                }
-            };
-            values.push((var.name.clone(), value));
-        }
-        Ok(values)
+/// The variables `vars` read once, named `component.variable`.
+fn read_once(vars: &[Once], instances: &mut [Instance]) -> Result<Vec<(String, Value)>, Error> {
+    let mut values = Vec::with_capacity(vars.len());
+    for var in vars {
+        let (instance, vr) = (&mut instances[var.comp], [var.vr]);
+        let value = match var.kind {
+            Kind::Real => {
+                let mut x = [0.0];
+                instance.get_real(&vr, &mut x)?;
+                Value::Real(x[0])
+            }
+            Kind::Int => {
+                let mut x = [0];
+                instance.get_integer(&vr, &mut x)?;
+                Value::Integer(x[0].into())
+            }
+            Kind::Bool => {
+                let mut x = [0];
+                instance.get_boolean(&vr, &mut x)?;
+                Value::Boolean(x[0] != 0)
+            }
+        };
+        values.push((var.name.clone(), value));
     }
+    Ok(values)
 }
 
 /// A run being stepped: the plan and connections it follows, its values and its instances.
