@@ -3,6 +3,7 @@ hardware-true plant: encoder quantization, measurement noise, Coulomb and viscou
 driven run and a free swing. The oracle is the truth the data were made with."""
 
 import json
+import re
 import subprocess
 import sys
 
@@ -136,6 +137,25 @@ def test_a_parameter_the_angles_do_not_depend_on_is_reported_as_undetermined_in_
 def test_a_bad_evaluation_limit_is_refused_naming_it(bad):
     with pytest.raises(IdentificationError, match=f"max_evaluations = {bad!r}: must be a whole number >= 1"):
         fit(runs(1, duration=0.5), max_evaluations=bad)
+
+
+@pytest.mark.parametrize("free, held, message", [
+    (("b1=0.001:2:0",), {}, "--fit b1: the lower bound 2 must be below the upper bound 0"),
+    (("b1=5:0:1",), {}, "--fit b1: start 5 must be finite and within the bounds [0, 1]"),
+    (("b1",), {"b1": 0.1}, "--fit b1: --set plant.b1 holds it at 0.1; to start the fit there, give --fit b1=0.1"),
+])
+def test_a_free_parameter_with_bad_bounds_or_one_held_by_set_is_refused(free, held, message):
+    with pytest.raises(IdentificationError, match=re.escape(message)):
+        fit(runs(1, duration=0.5), free=free, plant_parameters=held)
+
+
+def test_an_offset_that_is_not_a_number_is_refused_naming_it(tmp_path, capsys):
+    data = tmp_path / "run.csv"
+    data.write_text("time,theta1\n0,0\n0.1,0\n0.2,0\n")
+    with pytest.raises(SystemExit) as e:
+        identify.main(["identify", "--data", str(data), "--fit", "b1", "--offset", "theta1=abc",
+                       "--out", str(tmp_path / "out")])
+    assert e.value.code == 2 and "--offset theta1=abc: VALUE must be a number" in capsys.readouterr().err
 
 
 def test_a_numpy_whole_number_is_an_evaluation_limit():

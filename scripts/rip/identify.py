@@ -342,7 +342,10 @@ def _check_free(free, runs, base, variables, fit_initial_state):
             raise IdentificationError(f"--fit {f.name}: given twice")
         lower = max(f.lower, 0.0 if var.min is not None and float(var.min) >= 0 else -math.inf)
         start = f.start if f.start is not None else float(base.get(f.name, var.start))
-        if not (math.isfinite(start) and lower <= start <= f.upper and lower < f.upper):
+        if not lower < f.upper:
+            raise IdentificationError(f"--fit {f.name}: the lower bound {lower:g} must be below the upper "
+                                      f"bound {f.upper:g}")
+        if not (math.isfinite(start) and lower <= start <= f.upper):
             raise IdentificationError(f"--fit {f.name}: start {start:g} must be finite and within the bounds "
                                       f"[{lower:g}, {f.upper:g}]")
         plant_free.append(Free(f.name, start, lower, f.upper))
@@ -491,7 +494,13 @@ def fit(runs, free=(), rig=None, plant_parameters=None, engine="native", plant_f
     for name in base:
         if name not in variables:
             raise IdentificationError(f"plant.{name}: the plant has no such parameter")
-    free = _check_free([parse_free(f) for f in free], runs, base, variables, fit_initial_state)
+    free = [parse_free(f) for f in free]
+    for f in free:
+        if f.name in (plant_parameters or {}):
+            raise IdentificationError(f"--fit {f.name}: --set plant.{f.name} holds it at "
+                                      f"{plant_parameters[f.name]!r}; to start the fit there, give "
+                                      f"--fit {f.name}={plant_parameters[f.name]!r}")
+    free = _check_free(free, runs, base, variables, fit_initial_state)
     replay = PlantReplay(engine, plant_fmu)
     problem = _Problem(runs, base, free, replay, fit_initial_state)
     warnings = []
@@ -688,7 +697,8 @@ def _parser(command):
     p.add_argument("--rig", help="a preset (paper, qube-servo-2, qube-servo-3, srv02-rotpen) or a .ssv parameter "
                                  "set; --set overrides it")
     p.add_argument("--set", action="append", default=[], metavar="plant.NAME=VALUE",
-                   help="a plant parameter held at VALUE (repeatable)")
+                   help="a plant parameter held at VALUE (repeatable; a --fit parameter is refused: give its "
+                        "start as --fit NAME=START)")
     p.add_argument("--engine", choices=ENGINES, default="native",
                    help="native (default, fast) or fmpy (the reference; the same numbers)")
     if command == "synthesize":
@@ -759,7 +769,12 @@ def main(argv):
             print(f"wrote {path}: {m.samples} samples of {', '.join(m.angles)}{', u' if m.has_u else ''}")
             return 0
         columns = _pairs(parser, args.column, "--column")
-        offsets = {k: float(v) for k, v in _pairs(parser, args.offset, "--offset").items()}
+        offsets = {}
+        for name, value in _pairs(parser, args.offset, "--offset").items():
+            try:
+                offsets[name] = float(value)
+            except ValueError:
+                parser.error(f"--offset {name}={value}: VALUE must be a number, in the column's units")
         runs = [read_csv(d, columns, args.time_column, args.degrees, args.hanging, args.wrapped, offsets)
                 for d in args.data]
         free = args.fit if command == "identify" else []
