@@ -4,6 +4,7 @@ observation, reward and termination as documented (docs/learning.md), the DLQR g
 the balance task, the randomization, the refusals, and the ARS example learning to balance."""
 
 import math
+import re
 import subprocess
 import sys
 import warnings
@@ -259,6 +260,24 @@ def test_infinite_limits_end_an_episode_only_by_truncation():
 def test_bad_arguments_are_refused_naming_the_argument(task, message):
     with pytest.raises(ValueError, match=message.replace("(", r"\(")):
         rip_gym.PendulumEnv(**task)
+
+
+@pytest.mark.parametrize("kw, message", [
+    (dict(num_envs=0), "num_envs = 0: must be a whole number >= 1"),
+    (dict(num_envs=2.5), "num_envs = 2.5: must be a whole number >= 1"),
+    (dict(num_envs=True), "num_envs = True: must be a whole number >= 1"),
+    (dict(num_envs=2, threads=0), "threads = 0: must be a whole number >= 1 (None: one per core)"),
+    (dict(num_envs=2, threads=1.5), "threads = 1.5: must be a whole number >= 1"),
+])
+def test_a_vector_environment_refuses_a_bad_size_or_thread_count(kw, message):
+    with pytest.raises(ValueError, match=re.escape(message)):
+        rip_gym.PendulumVectorEnv(**kw)
+
+
+def test_a_numpy_whole_number_sizes_a_vector_environment():
+    envs = rip_gym.PendulumVectorEnv(np.int64(3), threads=np.int64(2))
+    observations, _ = envs.reset(seed=0)
+    assert envs.num_envs == 3 and observations.shape == (3, 4)
 
 
 @pytest.mark.parametrize("x0", [(0.0, 0.1), (0.0, float("nan"), 0.0, 0.0)])

@@ -16,6 +16,7 @@ observation, the action, the reward, the termination and the randomization in fu
 import math
 import struct
 from dataclasses import dataclass
+from numbers import Integral
 
 import gymnasium
 import numpy as np
@@ -348,10 +349,14 @@ class PendulumVectorEnv(VectorEnv):
     def __init__(self, num_envs, plant_fmu=PLANT_FMU, threads=None, **task):
         import os
 
-        if not (isinstance(num_envs, int) and num_envs >= 1):
-            raise ValueError(f"num_envs = {num_envs!r}: must be a whole number >= 1")
-        threads = threads or max(1, len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity")
-                                 else (os.cpu_count() or 1))
+        for name, value in (("num_envs", num_envs), ("threads", threads)):
+            whole = isinstance(value, Integral) and not isinstance(value, bool) and value >= 1
+            if not (whole or (name == "threads" and value is None)):
+                raise ValueError(f"{name} = {value!r}: must be a whole number >= 1"
+                                 + (" (None: one per core)" if name == "threads" else ""))
+        if threads is None:
+            threads = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1)
+        num_envs, threads = int(num_envs), int(threads)
         self.num_envs = num_envs
         self.spec_task = Task(**task)
         self.plants = _Plants(num_envs, self.spec_task, plant_fmu, threads)
