@@ -3,6 +3,7 @@ the table's columns."""
 
 import csv
 import itertools
+import re
 
 import numpy as np
 import pytest
@@ -67,6 +68,18 @@ def test_rows_come_back_in_the_points_order_whatever_order_the_batches_end_in():
     assert list(table["meta.label"]) == [p["meta.label"] for p in points]
     assert list(table["stop_time"]) == stop_times
     assert (table["status"] == "ok").all()
+
+
+@pytest.mark.parametrize("kw, message", [
+    (dict(batch_size=0), "batch_size 0: must be a whole number >= 1"),
+    (dict(batch_size=-1), "batch_size -1: must be a whole number >= 1"),  # it ran no point at all
+    (dict(batch_size=1.5), "batch_size 1.5: must be a whole number >= 1"),
+    (dict(n_workers=0), "n_workers 0: must be a whole number >= 1"),
+    (dict(threads=True), "threads True: must be a whole number >= 1"),
+])
+def test_a_bad_batch_size_worker_count_or_thread_count_is_refused_before_any_cluster(kw, message):
+    with pytest.raises(ValueError, match=re.escape(message)):
+        rs.sweep(POINTS[:1], engine="native", progress=False, **kw)
 
 
 def test_threads_are_refused_for_the_fmpy_engine_which_would_not_use_them():

@@ -22,6 +22,7 @@ import math
 import os
 import sys
 from contextlib import contextmanager
+from numbers import Integral
 from pathlib import Path
 
 import numpy as np
@@ -236,8 +237,11 @@ def sweep(points, engine=None, scheduler=None, client=None, n_workers=DEFAULT_WO
         raise ValueError(f"engine {engine!r}: must be one of {ENGINES}")
     if scheduler is not None and client is not None:
         raise ValueError("give scheduler or client, not both")
-    if threads is not None and not (isinstance(threads, int) and threads >= 1):
-        raise ValueError(f"threads {threads!r}: must be a whole number >= 1")
+    for name, value, optional in (("threads", threads, True), ("batch_size", batch_size, True),
+                                  ("n_workers", n_workers, False)):
+        whole = isinstance(value, Integral) and not isinstance(value, bool) and value >= 1
+        if not (whole or (optional and value is None)):
+            raise ValueError(f"{name} {value!r}: must be a whole number >= 1")
     if engine == "fmpy" and threads not in (None, 1):
         raise ValueError(f"threads {threads}: the fmpy engine runs a task's points one after the other "
                          "(threads are the native engine's)")
