@@ -138,6 +138,12 @@ def test_step_inputs_are_checked(loop):
         loop.system.run(0.01, 1e-3, step_inputs=[("arm.theta1_ref", 0.0, 1.0, 0.0)])
 
 
+@pytest.mark.parametrize("threads", [0, -1])
+def test_a_batch_on_no_thread_is_refused_naming_the_count(loop, threads):
+    with pytest.raises(rip_cosim.CosimError, match=f"threads {threads}: at least one is needed"):
+        loop.system.run_batch([[]], 0.01, 1e-3, threads=threads)
+
+
 def ssv_values():
     p = paper.ssp_parameters()
     return p["plant"], p["controller"]

@@ -375,12 +375,18 @@ impl System {
         after_init: Option<Vec<String>>,
         at_end: Option<Vec<String>>,
         step_inputs: Option<Vec<(String, f64, f64, f64)>>,
-        threads: usize,
+        threads: i64,
         metrics: bool,
     ) -> PyResult<Bound<'py, PyList>> {
-        if threads == 0 {
-            return Err(CosimError::new_err("threads 0: at least one is needed"));
-        }
+        // Signed, so that a negative count is named here rather than by the conversion.
+        let threads = match usize::try_from(threads) {
+            Ok(n) if n >= 1 => n,
+            _ => {
+                return Err(CosimError::new_err(format!(
+                    "threads {threads}: at least one is needed"
+                )));
+            }
+        };
         let settings = run_settings(
             stop_time,
             step,
