@@ -259,3 +259,12 @@ def test_another_scenarios_options_are_refused(capsys, option):
     assert f"{option[0]} is an option of --scenario design-space" in err
     err = _refused(capsys, "--design", "dlqr", *option)
     assert "--scenario paper does not take it" in err
+
+
+def test_an_output_folder_that_cannot_be_made_is_said_before_the_run(tmp_path, capsys):
+    blocker = tmp_path / "a file"
+    blocker.write_text("")
+    assert cli.main(["--design", "dlqr", "--stop-time", "0.01", "--out", str(blocker / "results")]) == 1
+    err = capsys.readouterr().err
+    assert f"error: --out {blocker / 'results'}: the results cannot be written there" in err, err
+    assert "Traceback" not in err

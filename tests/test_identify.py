@@ -149,6 +149,13 @@ def test_a_free_parameter_with_bad_bounds_or_one_held_by_set_is_refused(free, he
         fit(runs(1, duration=0.5), free=free, plant_parameters=held)
 
 
+def test_an_output_that_cannot_be_written_is_an_error_without_a_traceback(tmp_path, capsys):
+    blocker = tmp_path / "a file"
+    blocker.write_text("")
+    assert identify.main(["synthesize", "--duration", "1", "--out", str(blocker / "run.csv")]) == 2
+    assert "error: " in capsys.readouterr().err
+
+
 def test_an_offset_that_is_not_a_number_is_refused_naming_it(tmp_path, capsys):
     data = tmp_path / "run.csv"
     data.write_text("time,theta1\n0,0\n0.1,0\n0.2,0\n")

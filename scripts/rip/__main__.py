@@ -350,13 +350,18 @@ def main(argv=None, prog=None):
         return identify.main(argv)
     args = parse_args(argv, prog)
     args.command = " ".join([prog, *argv])
+    try:  # before the run: a folder that cannot be made is said at once, not after the run
+        args.out.mkdir(parents=True, exist_ok=True)
+    except OSError as e:
+        print(f"error: --out {args.out}: the results cannot be written there ({e.strerror})", file=sys.stderr)
+        return 1
     status = 0
     try:
         text = SCENARIOS[args.scenario].run(args)
     except RunFailed as e:
         text, status = e.text, 1
         print(f"error: {e}", file=sys.stderr)
-    except (SimulationError, KeyError, ValueError, ConnectionError) as e:
+    except (SimulationError, KeyError, ValueError, ConnectionError, OSError) as e:
         print(f"error: {e}", file=sys.stderr)
         return 1
     print()

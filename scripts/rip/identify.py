@@ -782,8 +782,8 @@ def main(argv):
                      fit_initial_state=getattr(args, "fit_initial_state", False),
                      max_evaluations=getattr(args, "max_evaluations", 200))
         text = write_outputs(result, args.out, command=" ".join(["python -m rip", command, *argv]))
-    except (IdentificationError, ValueError, FileNotFoundError) as e:
-        print(f"error: {e}", file=sys.stderr)
+    except (IdentificationError, ValueError, OSError) as e:  # OSError: a file or folder that cannot be
+        print(f"error: {e}", file=sys.stderr)                  # read or written, named in its message
         return 2
     print(text)
     print(f"Results in {args.out}/: report.md, estimates.json, fit.png"
