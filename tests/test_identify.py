@@ -153,7 +153,8 @@ def test_an_output_that_cannot_be_written_is_an_error_without_a_traceback(tmp_pa
     blocker = tmp_path / "a file"
     blocker.write_text("")
     assert identify.main(["synthesize", "--duration", "1", "--out", str(blocker / "run.csv")]) == 2
-    assert "error: " in capsys.readouterr().err
+    err = capsys.readouterr().err
+    assert err.startswith("error: ") and str(blocker) in err and "Traceback" not in err, err
 
 
 def test_an_offset_that_is_not_a_number_is_refused_naming_it(tmp_path, capsys):
