@@ -104,9 +104,12 @@ def write_all(out_root):
 
 
 def main(argv=None):
+    from .sweep import output_folder
+
     p = argparse.ArgumentParser(prog="python -m rip.compatibility", description=__doc__.split("\n\n")[0])
     p.add_argument("--out", default=str(DIST / "compatibility"), help="root folder (default dist/compatibility)")
     args = p.parse_args(argv)
+    output_folder(p, "--out", args.out)
     for folder in write_all(args.out):
         print(f"wrote {folder}")
 

@@ -84,9 +84,12 @@ def write_all(out):
 
 
 def main(argv=None):
+    from .sweep import output_folder
+
     p = argparse.ArgumentParser(prog="python -m rip.icons", description=__doc__.split("\n\n")[0])
     p.add_argument("--out", required=True, help="folder of the PNG files")
     args = p.parse_args(argv)
+    output_folder(p, "--out", args.out)
     for path in write_all(args.out):
         print(f"wrote {path}")
 

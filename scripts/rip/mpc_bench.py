@@ -140,6 +140,8 @@ def _figure(table, angles, rates, path):
 
 
 def main(argv=None):
+    from .sweep import output_folder
+
     p = argparse.ArgumentParser(prog="python -m rip.mpc_bench", description=__doc__.split("\n\n")[0])
     p.add_argument("--grid", type=int, default=16, help="points per axis of the region-of-attraction grid")
     p.add_argument("--figure", type=Path, default=Path("out") / "mpc_region_of_attraction.png",
@@ -147,13 +149,13 @@ def main(argv=None):
     args = p.parse_args(argv)
     if args.grid < 2:
         p.error(f"--grid {args.grid}: at least 2 points per axis")
+    output_folder(p, "--figure", args.figure, file=True)
     from .report import text_table
 
     print(f"Solve time per sample, measured in the FMU (released from 0.15 rad at {U_MAX:g} V, sample period "
           f"{SAMPLE_PERIOD * 1e3:g} ms, Q3, R = {paper.R:g})")
     print(text_table(*solve_times()))
     print()
-    args.figure.parent.mkdir(parents=True, exist_ok=True)
     header, rows, wall, n = region_of_attraction(args.grid, args.figure)
     print(f"Region of attraction at {U_MAX:g} V: theta2(0) in {ANGLES} rad x omega2(0) in {RATES} rad/s, "
           f"{args.grid} x {args.grid} grid ({n} runs of {ROA_STOP_TIME:g} s in {wall:.0f} s on Dask, native engine)")

@@ -242,10 +242,13 @@ def write_all(out_dir=RIGS_DIR):
 
 
 def main(argv=None):
+    from .sweep import output_folder
+
     parser = argparse.ArgumentParser(prog="python -m rip.rigs", description="Write the rig presets as SSP "
                                      "parameter sets (NAME.ssv) and SSPs of the loop (NAME.ssp).")
     parser.add_argument("--out", type=Path, default=RIGS_DIR, help="folder (default: %(default)s)")
     args = parser.parse_args(argv)
+    output_folder(parser, "--out", args.out)
     for path in write_all(args.out):
         path = path.resolve()
         print(f"wrote {path.relative_to(ROOT) if path.is_relative_to(ROOT) else path}")

@@ -285,6 +285,8 @@ def fmpy_parameter_set(ssp):
 
 
 def main(argv=None):
+    from .sweep import output_folder
+
     parser = argparse.ArgumentParser(prog="python -m rip.ssp", description=__doc__.split("\n\n")[0])
     parser.add_argument("--plant", default=PLANT_FMU, type=Path, help="plant FMU (default: %(default)s)")
     parser.add_argument("--controller", default=CONTROLLER_FMU, type=Path, help="controller FMU (default: %(default)s)")
@@ -303,6 +305,7 @@ def main(argv=None):
         if not Path(path).is_file():
             parser.error(f"{option} {path}: no such file (the built FMUs are in dist/: ./scripts/build)")
     out = args.out or (TRACKING_SSP if args.tracking else SSP)
+    output_folder(parser, "--out", out, file=True)
     out = write(out, args.plant, args.controller, reference_fmu=args.reference if args.tracking else None).resolve()
     print(f"wrote {out.relative_to(ROOT) if out.is_relative_to(ROOT) else out}")
 

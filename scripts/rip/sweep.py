@@ -152,6 +152,17 @@ def whole_number(text, why):
     return value
 
 
+def output_folder(parser, option, path, file=False):
+    """Makes the folder of an output option (`path` itself, or its parent if it names a `file`)
+    before anything runs; a parser error naming `option` if it cannot be made (a file in its way,
+    a place that cannot be written)."""
+    folder = Path(path).parent if file else Path(path)
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+    except OSError as e:
+        parser.error(f"{option} {path}: the folder {folder} cannot be made ({e.strerror})")
+
+
 def worker_count(text):
     """argparse type of --workers (a LocalCluster of 0 workers waits for ever)."""
     return whole_number(text, "a LocalCluster needs at least 1 worker")
