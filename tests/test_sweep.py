@@ -71,11 +71,11 @@ def test_rows_come_back_in_the_points_order_whatever_order_the_batches_end_in():
 
 
 @pytest.mark.parametrize("kw, message", [
-    (dict(batch_size=0), "batch_size 0: must be a whole number >= 1"),
-    (dict(batch_size=-1), "batch_size -1: must be a whole number >= 1"),  # it ran no point at all
-    (dict(batch_size=1.5), "batch_size 1.5: must be a whole number >= 1"),
-    (dict(n_workers=0), "n_workers 0: must be a whole number >= 1"),
-    (dict(threads=True), "threads True: must be a whole number >= 1"),
+    (dict(batch_size=0), "batch_size = 0: must be a whole number >= 1"),
+    (dict(batch_size=-1), "batch_size = -1: must be a whole number >= 1"),  # it ran no point at all
+    (dict(batch_size=1.5), "batch_size = 1.5: must be a whole number >= 1"),
+    (dict(n_workers=0), "n_workers = 0: must be a whole number >= 1"),
+    (dict(threads=True), "threads = True: must be a whole number >= 1"),
 ])
 def test_a_bad_batch_size_worker_count_or_thread_count_is_refused_before_any_cluster(kw, message):
     with pytest.raises(ValueError, match=re.escape(message)):

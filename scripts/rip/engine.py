@@ -7,6 +7,7 @@ chooses between them.
 
 import difflib
 import math
+from numbers import Integral
 import os
 from collections.abc import Mapping
 from dataclasses import dataclass, field
@@ -225,6 +226,16 @@ def numbers(name, values, shape, what, dtype=float):
         count = "a number" if shape == () else f"{shape[0]} numbers"
         raise ValueError(f"{name} = {values!r}: must be {count} ({what})")
     return array
+
+
+def whole(name, value, none=None):
+    """`value` as an int >= 1 (a numpy whole number too, a bool not); None as None where `none`
+    says what None means. A ValueError naming the argument otherwise."""
+    if value is None and none is not None:
+        return None
+    if isinstance(value, Integral) and not isinstance(value, bool) and value >= 1:
+        return int(value)
+    raise ValueError(f"{name} = {value!r}: must be a whole number >= 1" + (f" (None: {none})" if none else ""))
 
 
 def checked_set_point(set_point):

@@ -16,7 +16,6 @@ observation, the action, the reward, the termination and the randomization in fu
 import math
 import struct
 from dataclasses import dataclass
-from numbers import Integral
 
 import gymnasium
 import numpy as np
@@ -25,6 +24,7 @@ from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
 from . import rigs
+from .engine import whole
 from .master import PLANT_FMU, STATE
 
 TASKS = ("balance", "swing_up")
@@ -349,14 +349,9 @@ class PendulumVectorEnv(VectorEnv):
     def __init__(self, num_envs, plant_fmu=PLANT_FMU, threads=None, **task):
         import os
 
-        for name, value in (("num_envs", num_envs), ("threads", threads)):
-            whole = isinstance(value, Integral) and not isinstance(value, bool) and value >= 1
-            if not (whole or (name == "threads" and value is None)):
-                raise ValueError(f"{name} = {value!r}: must be a whole number >= 1"
-                                 + (" (None: one per core)" if name == "threads" else ""))
+        num_envs, threads = whole("num_envs", num_envs), whole("threads", threads, none="one per core")
         if threads is None:
             threads = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1)
-        num_envs, threads = int(num_envs), int(threads)
         self.num_envs = num_envs
         self.spec_task = Task(**task)
         self.plants = _Plants(num_envs, self.spec_task, plant_fmu, threads)

@@ -18,11 +18,11 @@ same FMI calls and gives the same numbers bit for bit.
 
 import math
 from dataclasses import dataclass, field
-from numbers import Integral
 from pathlib import Path
 
 import numpy as np
 
+from .engine import whole
 from .identification_outputs import ANGLES, write_outputs
 from .master import PLANT_FMU, ROOT, SimulationError
 
@@ -487,8 +487,10 @@ def fit(runs, free=(), rig=None, plant_parameters=None, engine="native", plant_f
     runs = list(runs)
     if not runs:
         raise IdentificationError("no measured run given")
-    if isinstance(max_evaluations, bool) or not isinstance(max_evaluations, Integral) or max_evaluations < 1:
-        raise IdentificationError(f"max_evaluations = {max_evaluations!r}: must be a whole number >= 1")
+    try:
+        max_evaluations = whole("max_evaluations", max_evaluations)
+    except ValueError as e:
+        raise IdentificationError(str(e)) from None
     base = _plant_base(rig, plant_parameters)
     variables = _model_names(plant_fmu)
     for name in base:

@@ -17,7 +17,7 @@ import numpy as np
 
 from .engine import (CONNECTIONS, CONTROLLER_FMU, PLANT_FMU, REFERENCE_CONNECTIONS, STATUS_NAMES, SimulationError,
                      StepRefused, checked_set_point, grid_steps, loop_result, run_settings, scenario, set_points,
-                     start_value, to_structured, unknown_variable)
+                     start_value, to_structured, unknown_variable, whole)
 from .metrics import AT_END, NEEDS
 
 try:
@@ -174,8 +174,7 @@ class Loop:
         None for a run that stopped) and `error` (None, or what stopped the run)."""
         if self.has_reference:
             raise ValueError("run_batch_metrics runs the plant-controller loop: use a Loop without reference_fmu")
-        if not (isinstance(threads, int) and threads >= 1):
-            raise ValueError(f"threads {threads!r}: must be a whole number >= 1")
+        threads = whole("threads", threads)
         grid_steps(ordering, stop_time, step, start_time)
         sets = [self._checked(_parameters(*scenario(**s))) for s in scenarios]
         gains = [f"controller.K{i}" for i in range(1, 5)]

@@ -27,7 +27,6 @@ ParameterBindings, so pass them:
 
 import argparse
 import io
-import sys
 import zipfile
 from pathlib import Path
 
@@ -290,23 +289,23 @@ def main(argv=None):
     parser = argparse.ArgumentParser(prog="python -m rip.ssp", description=__doc__.split("\n\n")[0])
     parser.add_argument("--plant", default=PLANT_FMU, type=Path, help="plant FMU (default: %(default)s)")
     parser.add_argument("--controller", default=CONTROLLER_FMU, type=Path, help="controller FMU (default: %(default)s)")
-    parser.add_argument("--reference", default=REFERENCE_FMU, type=Path,
-                        help="arm reference FMU for --tracking (default: %(default)s)")
+    parser.add_argument("--reference", type=Path,
+                        help=f"arm reference FMU for --tracking (default: {REFERENCE_FMU})")
     parser.add_argument("--tracking", action="store_true",
                         help="the three-FMU tracking loop (reference -> controller theta1_ref)")
     parser.add_argument("--out", default=None, type=Path,
                         help=f"SSP to write (default: {SSP} or, with --tracking, {TRACKING_SSP})")
-    argv = sys.argv[1:] if argv is None else list(argv)
     args = parser.parse_args(argv)
-    if not args.tracking and any(a.split("=", 1)[0] == "--reference" for a in argv):
+    if args.reference is not None and not args.tracking:
         parser.error("--reference is the arm reference FMU of the tracking loop: give --tracking too")
+    reference = (args.reference or REFERENCE_FMU) if args.tracking else None
     fmus = [("--plant", args.plant), ("--controller", args.controller)]
-    for option, path in fmus + ([("--reference", args.reference)] if args.tracking else []):
+    for option, path in fmus + ([("--reference", reference)] if reference else []):
         if not Path(path).is_file():
             parser.error(f"{option} {path}: no such file (the built FMUs are in dist/: ./scripts/build)")
     out = args.out or (TRACKING_SSP if args.tracking else SSP)
     output_folder(parser, "--out", out, file=True)
-    out = write(out, args.plant, args.controller, reference_fmu=args.reference if args.tracking else None).resolve()
+    out = write(out, args.plant, args.controller, reference_fmu=reference).resolve()
     print(f"wrote {out.relative_to(ROOT) if out.is_relative_to(ROOT) else out}")
 
 

@@ -22,13 +22,12 @@ import math
 import os
 import sys
 from contextlib import contextmanager
-from numbers import Integral
 from pathlib import Path
 
 import numpy as np
 
 from . import metrics
-from .engine import grid_steps
+from .engine import grid_steps, whole
 from .master import SimulationError, simulate
 
 RUN_OPTIONS = ("design", "stop_time", "step", "ordering")
@@ -248,11 +247,9 @@ def sweep(points, engine=None, scheduler=None, client=None, n_workers=DEFAULT_WO
         raise ValueError(f"engine {engine!r}: must be one of {ENGINES}")
     if scheduler is not None and client is not None:
         raise ValueError("give scheduler or client, not both")
-    for name, value, optional in (("threads", threads, True), ("batch_size", batch_size, True),
-                                  ("n_workers", n_workers, False)):
-        whole = isinstance(value, Integral) and not isinstance(value, bool) and value >= 1
-        if not (whole or (optional and value is None)):
-            raise ValueError(f"{name} {value!r}: must be a whole number >= 1")
+    threads = whole("threads", threads, none="the cores shared among the workers")
+    batch_size = whole("batch_size", batch_size, none="about 16 batches per worker")
+    n_workers = whole("n_workers", n_workers)
     if engine == "fmpy" and threads not in (None, 1):
         raise ValueError(f"threads {threads}: the fmpy engine runs a task's points one after the other "
                          "(threads are the native engine's)")
